@@ -1,0 +1,41 @@
+"""The prediction contract every model returns."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+
+@dataclass
+class Prediction:
+    """Predicted future positions for every node of a batch.
+
+    ``mean``/``cov`` are what the metrics score. A multi-modal model also fills
+    ``mode_mean``/``mode_cov``/``mode_prob``; ``mean``/``cov`` are then its most
+    probable mode (see :meth:`from_modes`).
+
+    Shapes (A agents = all nodes of the batch, T future steps, K modes):
+        mean: [A, T, 2] positions in the sample frame (m).
+        cov: [A, T, 2, 2] position covariance, or None for a point predictor.
+        mode_mean: [A, K, T, 2] or None.
+        mode_cov: [A, K, T, 2, 2] or None.
+        mode_prob: [A, K] or None, rows sum to one.
+        extras: model-specific tensors for interpretability (e.g. controls
+            ``u`` [A, T, d_u]); never scored.
+    """
+
+    mean: Tensor
+    cov: Tensor | None = None
+    mode_mean: Tensor | None = None
+    mode_cov: Tensor | None = None
+    mode_prob: Tensor | None = None
+    extras: dict[str, Tensor] | None = None
+
+    @classmethod
+    def from_modes(cls, mode_mean: Tensor, mode_prob: Tensor, mode_cov: Tensor | None = None) -> Prediction:
+        """Build a prediction whose point estimate is the most probable mode."""
+        best = mode_prob.argmax(dim=1)
+        idx = torch.arange(mode_mean.shape[0], device=mode_mean.device)
+        cov = None if mode_cov is None else mode_cov[idx, best]
+        return cls(mean=mode_mean[idx, best], cov=cov, mode_mean=mode_mean, mode_cov=mode_cov, mode_prob=mode_prob)
