@@ -1,0 +1,240 @@
+"""Vectorised MTP-GO preprocessing: one :class:`Recording` -> sample arrays.
+
+Every step works on whole columns with NumPy: window enumeration, neighbour
+search at the last observed frame, the gather of all nodes x steps, frame
+normalisation and context features. Nothing loops over rows or samples.
+
+Array layout of the result (S samples, N = 1 + max_neighbours node slots, L =
+obs_len + pred_len steps); node slot 0 is the target, empty slots have
+``node_valid == False``:
+
+- ``feat``   [S, N, L, 9] float32: x, y, vx, vy, ax, ay, heading, ctx0, ctx1
+- ``present`` [S, N, L] bool
+- ``static`` [S, N, 8] float32: class one-hot, width, length
+- ``node_valid`` [S, N] bool
+- ``origin``, ``flip`` [S, 2] float32; ``meta`` [S, 3] int64 (recording
+  index, first observed frame, target track); ``split`` [S] int8 (0/1/2)
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from trajpred.data.protocol import SCENE_CENTRES, Protocol
+from trajpred.data.recording import AGENT_CLASSES, Recording
+from trajpred.errors import DataError
+
+SPLITS = ("train", "val", "test")
+
+
+def downsample_factor(frame_rate: float, sample_rate: float, *, path: str = "") -> int:
+    """Native frames per sample step; the native rate must be a multiple."""
+    factor = frame_rate / sample_rate
+    if factor < 1 or abs(factor - round(factor)) > 1e-6:
+        raise DataError(
+            f"{path or 'recording'}: frame rate {frame_rate:g} Hz is not a whole multiple of "
+            f"the sample rate {sample_rate:g} Hz (data.sample_rate)"
+        )
+    return int(round(factor))
+
+
+def split_of_frames(first: int, last: int, protocol: Protocol) -> tuple[np.ndarray, np.ndarray]:
+    """Split label and contiguous-run id of every frame in ``[first, last]``.
+
+    The span is cut into ``split_blocks`` equal blocks; a seeded permutation
+    gives each split its share of blocks. ``run`` increases wherever the split
+    changes, so a window is leak-free iff its first and last frame share a run.
+    """
+    n = last - first + 1
+    blocks = protocol.split_blocks
+    counts = np.floor(np.asarray(protocol.split_fractions) * blocks).astype(int)
+    counts[0] += blocks - counts.sum()
+    labels = np.repeat(np.arange(3, dtype=np.int8), counts)
+    labels = np.random.default_rng(protocol.split_seed).permutation(labels)
+    block_of_frame = np.minimum(np.arange(n) * blocks // max(n, 1), blocks - 1)
+    split = labels[block_of_frame]
+    run = np.concatenate([[0], np.cumsum(split[1:] != split[:-1])])
+    return split, run
+
+
+def _scene_centre(rec: Recording, protocol: Protocol) -> np.ndarray:
+    if protocol.scene_centre is not None:
+        return np.asarray(protocol.scene_centre, dtype=np.float64)
+    known = SCENE_CENTRES.get((rec.source, rec.location))
+    if known is not None:
+        return np.asarray(known, dtype=np.float64)
+    return rec.tracks[["x", "y"]].to_numpy().mean(axis=0)
+
+
+def _lane_context(y: np.ndarray, markings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lateral position within the lane and across the carriageway, in [-1, 1]."""
+    m = np.sort(markings)
+    lane = np.clip(np.searchsorted(m, y, side="right") - 1, 0, len(m) - 2)
+    lo, hi = m[lane], m[lane + 1]
+    in_lane = 2.0 * (y - lo) / (hi - lo) - 1.0
+    across = 2.0 * (y - m[0]) / (m[-1] - m[0]) - 1.0
+    return np.clip(in_lane, -1, 1), np.clip(across, -1, 1)
+
+
+def _empty(protocol: Protocol) -> dict[str, np.ndarray]:
+    n, length = 1 + protocol.max_neighbours, protocol.window_len
+    return {
+        "feat": np.zeros((0, n, length, 9), np.float32),
+        "present": np.zeros((0, n, length), bool),
+        "static": np.zeros((0, n, len(AGENT_CLASSES) + 2), np.float32),
+        "node_valid": np.zeros((0, n), bool),
+        "origin": np.zeros((0, 2), np.float32),
+        "flip": np.zeros((0, 2), np.float32),
+        "meta": np.zeros((0, 3), np.int64),
+        "split": np.zeros((0,), np.int8),
+    }
+
+
+def _windows(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray, last: np.ndarray):
+    """Target track and first frame of every window, plus its split."""
+    agents = rec.agents
+    is_target = agents["cls"].isin(protocol.target_classes).to_numpy()
+    stride = np.full(len(agents), protocol.stride, dtype=np.int64)
+    if protocol.keep_stride and "num_lane_changes" in agents:
+        keeping = agents["num_lane_changes"].to_numpy() == 0
+        stride[keeping] = protocol.keep_stride
+    span = factor * (protocol.window_len - 1)
+    n_win = np.where(is_target & (last - first >= span), (last - first - span) // stride + 1, 0)
+    track = np.repeat(np.arange(len(agents)), n_win)
+    offset = np.arange(n_win.sum()) - np.repeat(np.cumsum(n_win) - n_win, n_win)
+    f0 = first[track] + offset * stride[track]
+
+    t_first, t_last = int(first.min()), int(last.max())
+    split, run = split_of_frames(t_first, t_last, protocol)
+    ok = run[f0 - t_first] == run[f0 + span - t_first]
+    return track[ok], f0[ok], split[f0[ok] - t_first]
+
+
+def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) -> dict[str, np.ndarray]:
+    """Turn one recording into sample arrays (see module docstring).
+
+    Args:
+        rec: canonical recording from a reader.
+        protocol: sample protocol.
+        index: recording index stored in ``meta[:, 0]``.
+    """
+    if rec.source != protocol.source:
+        raise DataError(f"{rec.path}: recording is {rec.source!r} data but data.source is {protocol.source!r}")
+    factor = downsample_factor(rec.frame_rate, protocol.sample_rate, path=rec.path)
+    tr = rec.tracks
+    track_col = tr["track"].to_numpy()
+    frame_col = tr["frame"].to_numpy()
+    n_agents = rec.num_agents
+    # Tracks are sorted by (track, frame) with consecutive frames, so the row
+    # of (track, frame) is start[track] + frame - first[track].
+    start = np.searchsorted(track_col, np.arange(n_agents))
+    counts = np.bincount(track_col, minlength=n_agents)
+    has_rows = counts > 0
+    first = np.where(has_rows, frame_col[np.minimum(start, len(tr) - 1)], 0)
+    last = first + counts - 1
+
+    if len(tr) == 0:
+        return _empty(protocol)
+    target, f0, split = _windows(rec, protocol, factor, first, last)
+    if len(target) == 0:
+        return _empty(protocol)
+
+    agents = rec.agents
+    direction = agents["driving_direction"].to_numpy()
+    length_m = agents["length"].to_numpy(np.float64)
+    pos = tr[["x", "y"]].to_numpy(np.float64)
+    if rec.source == "highd":
+        # MTP-GO works with the front centre of each vehicle.
+        ahead = np.where(direction[track_col] == 1, -1.0, 1.0)
+        pos[:, 0] += ahead * 0.5 * length_m[track_col]
+
+    # Neighbours: agents present at the last observed frame, nearest first.
+    t_first = int(first[has_rows].min())
+    fo = f0 + factor * (protocol.obs_len - 1)
+    order = np.lexsort((track_col, frame_col))
+    frames_sorted = frame_col[order]
+    n_frames = int(frame_col.max()) - t_first + 1
+    fptr = np.searchsorted(frames_sorted, np.arange(t_first, t_first + n_frames + 1))
+    per_frame = np.diff(fptr)
+    width_cap = int(per_frame.max())
+    slot = np.arange(width_cap)
+    cand_rows = fptr[fo - t_first, None] + slot[None, :]  # [S, M] index into `order`
+    cand_ok = slot[None, :] < per_frame[fo - t_first, None]
+    cand_rows = order[np.where(cand_ok, cand_rows, 0)]
+    cand_track = np.where(cand_ok, track_col[cand_rows], -1)
+    target_row = start[target] + fo - first[target]
+    dist = np.linalg.norm(pos[cand_rows] - pos[target_row, None, :], axis=-1)
+    keep = cand_ok & (cand_track != target[:, None]) & (dist <= protocol.radius)
+    if protocol.same_direction:
+        keep &= direction[np.maximum(cand_track, 0)] == direction[target, None]
+    dist = np.where(keep, dist, np.inf)
+    k = min(protocol.max_neighbours, width_cap)
+    nearest = np.argsort(dist, axis=1, kind="stable")[:, :k]
+    nb_track = np.take_along_axis(cand_track, nearest, 1)
+    nb_ok = np.isfinite(np.take_along_axis(dist, nearest, 1))
+    n_slots = 1 + protocol.max_neighbours
+    nodes = np.full((len(target), n_slots), -1, dtype=np.int64)
+    nodes[:, 0] = target
+    nodes[:, 1 : 1 + k] = np.where(nb_ok, nb_track, -1)
+    node_valid = nodes >= 0
+
+    # Gather every node at every window step.
+    frames = f0[:, None] + factor * np.arange(protocol.window_len)[None, :]  # [S, L]
+    safe = np.maximum(nodes, 0)[:, :, None]
+    fr = frames[:, None, :]
+    present = node_valid[:, :, None] & (fr >= first[safe]) & (fr <= last[safe])
+    rows = np.where(present, start[safe] + fr - first[safe], 0)
+
+    p = pos[rows]  # [S, N, L, 2]
+    v = tr[["vx", "vy"]].to_numpy(np.float64)[rows]
+    a = tr[["ax", "ay"]].to_numpy(np.float64)[rows]
+    heading = tr["heading"].to_numpy(np.float64)[rows]
+
+    if rec.source == "highd":
+        origin = pos[start[target] + f0 - first[target]]
+        flip = np.where((direction[target] == 1)[:, None], [[-1.0, 1.0]], [[1.0, -1.0]])
+        lane_y = tr["y"].to_numpy(np.float64)[rows]
+        ctx0 = np.zeros_like(lane_y)
+        ctx1 = np.zeros_like(lane_y)
+        for d, markings in ((1, rec.upper_lane_markings), (2, rec.lower_lane_markings)):
+            if markings is None or len(markings) < 2:
+                raise DataError(f"{rec.path}: highD recording needs at least two lane markings per carriageway")
+            on = present & (direction[safe] == d)
+            in_lane, across = _lane_context(lane_y[on], np.asarray(markings, dtype=np.float64))
+            ctx0[on], ctx1[on] = in_lane, across
+        ctx0 *= flip[:, None, None, 1]
+        ctx1 *= flip[:, None, None, 1]
+    else:
+        centre = _scene_centre(rec, protocol)
+        origin = np.broadcast_to(centre, (len(target), 2)).copy()
+        flip = np.ones((len(target), 2))
+        rel = p - centre
+        ctx0 = np.linalg.norm(rel, axis=-1)
+        ctx1 = np.arctan2(rel[..., 1], rel[..., 0])
+
+    f = flip[:, None, None, :]
+    p = (p - origin[:, None, None, :]) * f
+    v = v * f
+    a = a * f
+    heading = np.arctan2(np.sin(heading) * f[..., 1], np.cos(heading) * f[..., 0])
+    feat = np.concatenate([p, v, a, heading[..., None], ctx0[..., None], ctx1[..., None]], axis=-1)
+    feat = np.where(present[..., None], feat, 0.0).astype(np.float32)
+
+    cls_index = {c: i for i, c in enumerate(AGENT_CLASSES)}
+    cls = agents["cls"].map(cls_index).to_numpy(np.int64)
+    static_table = np.zeros((n_agents, len(AGENT_CLASSES) + 2), np.float32)
+    static_table[np.arange(n_agents), cls] = 1.0
+    static_table[:, -2] = agents["width"].to_numpy(np.float32)
+    static_table[:, -1] = agents["length"].to_numpy(np.float32)
+    static = np.where(node_valid[..., None], static_table[safe[..., 0]], 0.0).astype(np.float32)
+
+    meta = np.stack([np.full(len(target), index), f0, target], axis=1).astype(np.int64)
+    return {
+        "feat": feat,
+        "present": present,
+        "static": static,
+        "node_valid": node_valid,
+        "origin": origin.astype(np.float32),
+        "flip": flip.astype(np.float32),
+        "meta": meta,
+        "split": split.astype(np.int8),
+    }

@@ -1,0 +1,165 @@
+"""Preprocessed datasets on disk: a few shard files per split plus a manifest.
+
+Layout of a dataset directory::
+
+    manifest.json        protocol, inputs hash, sample counts, shard list
+    train_000.pt ...     packed tensors (see :func:`pack`)
+    val_000.pt, test_000.pt
+
+The directory is built under a temporary name and renamed into place, so an
+interrupted run never leaves a dataset that a later run would trust; a
+manifest whose hash differs from the current inputs and settings is rebuilt.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from trajpred.data.preprocess import SPLITS, preprocess_recording
+from trajpred.data.protocol import Protocol
+from trajpred.errors import DataError
+
+#: Bump when preprocessing output changes meaning, so old caches rebuild.
+PREPROCESS_VERSION = 1
+MANIFEST = "manifest.json"
+
+
+def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) -> str:
+    """Hash of the settings and of every raw CSV's name, size and mtime."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"v": PREPROCESS_VERSION, "protocol": protocol.to_dict(), "recordings": list(recordings)},
+                        sort_keys=True).encode())
+    for path in sorted(raw_dir.rglob("*.csv")):
+        st = path.stat()
+        h.update(f"{path.relative_to(raw_dir)}:{st.st_size}:{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
+
+
+def pack(arrays: dict[str, np.ndarray], obs_len: int) -> dict[str, torch.Tensor]:
+    """Drop empty node slots and flatten nodes; ``node_ptr`` delimits samples.
+
+    Returns tensors: ``x`` [sum N, T_obs, 9], ``obs_mask`` [sum N, T_obs],
+    ``y`` [sum N, T_pred, 6], ``fut_mask`` [sum N, T_pred], ``static``
+    [sum N, 8], ``node_ptr`` [S + 1], ``origin``/``flip`` [S, 2], ``meta`` [S, 3].
+    """
+    valid = arrays["node_valid"]
+    feat = arrays["feat"][valid]
+    present = arrays["present"][valid]
+    ptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
+    return {
+        "x": torch.from_numpy(np.ascontiguousarray(feat[:, :obs_len])),
+        "obs_mask": torch.from_numpy(np.ascontiguousarray(present[:, :obs_len])),
+        "y": torch.from_numpy(np.ascontiguousarray(feat[:, obs_len:, :6])),
+        "fut_mask": torch.from_numpy(np.ascontiguousarray(present[:, obs_len:])),
+        "static": torch.from_numpy(arrays["static"][valid]),
+        "node_ptr": torch.from_numpy(ptr.astype(np.int64)),
+        "origin": torch.from_numpy(arrays["origin"]),
+        "flip": torch.from_numpy(arrays["flip"]),
+        "meta": torch.from_numpy(arrays["meta"]),
+    }
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _select(arrays: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, np.ndarray]:
+    return {k: v[idx] for k, v in arrays.items()}
+
+
+def _process_one(args: tuple[Callable, str, int, Protocol]) -> dict[str, np.ndarray]:
+    read, name, index, protocol = args
+    return preprocess_recording(read(name), protocol, index=index)
+
+
+def read_manifest(out_dir: Path) -> dict | None:
+    try:
+        return json.loads((out_dir / MANIFEST).read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def build_dataset(
+    *,
+    read: Callable[[str], object],
+    recordings: Sequence[str],
+    raw_dir: Path,
+    protocol: Protocol,
+    out_dir: Path,
+    workers: int = 1,
+    shard_size: int = 20000,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Preprocess ``recordings`` into ``out_dir`` unless an up-to-date copy exists.
+
+    Args:
+        read: picklable ``name -> Recording`` (a reader bound to its source).
+        recordings: names passed to ``read``; their order fixes ``meta[:, 0]``.
+        raw_dir: directory whose CSVs are hashed into the manifest.
+        protocol: sample protocol.
+        out_dir: dataset directory (created atomically).
+        workers: recordings processed in parallel.
+        shard_size: samples per shard file.
+
+    Returns:
+        The manifest (``counts`` per split, ``shards``, ``hash``, ...).
+    """
+    if not recordings:
+        raise DataError(f"{raw_dir}: no recordings to preprocess")
+    digest = inputs_hash(raw_dir, recordings, protocol)
+    manifest = read_manifest(out_dir)
+    if manifest is not None and manifest.get("hash") == digest:
+        return manifest
+
+    jobs = [(read, name, i, protocol) for i, name in enumerate(recordings)]
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            parts = list(pool.map(_process_one, jobs))
+    else:
+        parts = [_process_one(job) for job in jobs]
+    arrays = _concat(parts)
+
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        shards: dict[str, list[str]] = {}
+        counts: dict[str, int] = {}
+        for code, split in enumerate(SPLITS):
+            idx = np.flatnonzero(arrays["split"] == code)
+            counts[split] = int(len(idx))
+            shards[split] = []
+            for k, lo in enumerate(range(0, max(len(idx), 1), shard_size)):
+                name = f"{split}_{k:03d}.pt"
+                torch.save(pack(_select(arrays, idx[lo : lo + shard_size]), protocol.obs_len), tmp / name)
+                shards[split].append(name)
+        manifest = {
+            "version": PREPROCESS_VERSION,
+            "hash": digest,
+            "protocol": protocol.to_dict(),
+            "recordings": list(recordings),
+            "raw_dir": str(raw_dir),
+            "counts": counts,
+            "shards": shards,
+        }
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
+        if out_dir.exists():
+            # Move the stale copy aside first so the rename below is atomic.
+            stale = out_dir.with_name(f".{out_dir.name}.stale-{os.getpid()}")
+            os.replace(out_dir, stale)
+            shutil.rmtree(stale, ignore_errors=True)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    log(f"preprocessed {len(recordings)} recordings -> {out_dir}: "
+        + ", ".join(f"{s} {counts[s]}" for s in SPLITS) + " samples")
+    return manifest
