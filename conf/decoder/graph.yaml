@@ -1,0 +1,3 @@
+# Control evolution with graph information (eq. 14), GNN over the last observed graph.
+_target_: trajpred.models.control_decoder.GraphControlDecoder
+_partial_: true

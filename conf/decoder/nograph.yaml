@@ -1,0 +1,3 @@
+# Control evolution without graph information (eq. 14, no GNN term).
+_target_: trajpred.models.control_decoder.NoGraphControlDecoder
+_partial_: true

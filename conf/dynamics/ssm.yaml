@@ -1,0 +1,3 @@
+# Linear state-space dynamics s' = A s + B u (eq. 3), Euler step; analytic EKF Jacobian.
+_target_: trajpred.models.dynamics.LinearSSMDynamics
+_partial_: true

@@ -1,0 +1,10 @@
+# Mixed Mamba (paper Fig. 2): forward branch, time-reversed branch gating the
+# input features, their sum refined by a final block.
+_target_: trajpred.models.encoders.MixedMambaEncoder
+_partial_: true
+hidden: 64
+n_layers: 1
+heads: 4
+d_state: 10
+d_conv: 4
+expand: 4

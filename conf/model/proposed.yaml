@@ -1,0 +1,10 @@
+# The paper's model: graph + Mamba encoder -> control-evolution decoder ->
+# SSM / Koopman dynamics with an EKF. Parts come from the encoder, decoder and
+# dynamics groups.
+_target_: trajpred.models.proposed.ProposedModel
+encoder: ${encoder}
+decoder: ${decoder}
+dynamics: ${dynamics}
+pred_len: ${data.pred_len}
+dt: ${tp.div:1.0,${data.sample_rate}}
+control_dim: 16

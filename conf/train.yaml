@@ -1,0 +1,40 @@
+# Main config: `python run.py [group=option ...] [key=value ...]`.
+defaults:
+  - data: sim_highway
+  - model: proposed
+  - encoder: mixed
+  - decoder: graph
+  - dynamics: ssm
+  - trainer: cpu
+  - logger: csv
+  - experiment: null
+  - preset: quick
+  - _self_
+
+seed: 1234
+# Resume training from a Lightning checkpoint (path), or null.
+ckpt_path: null
+# Where simulated / preprocessed data is cached (relative to the working directory).
+cache_dir: ${oc.env:TRAJPRED_CACHE,data_cache}
+# Registry labels; set by experiment/*.yaml so reports never parse directory names.
+table: null
+row: null
+label: null
+
+system:
+  _target_: trajpred.lit.system.PredictionSystem
+  lr: 1e-3
+  weight_decay: 0.0
+  warmup_epochs: 1
+  lr_decay: 1.0
+  scored: all
+  miss_threshold: 2.0
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${tp.pid:}_${hydra.runtime.choices.data}_${hydra.runtime.choices.model}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${tp.pid:}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

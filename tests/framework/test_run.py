@@ -1,0 +1,79 @@
+"""End-to-end runs of ``run.py`` on a small synthetic rounD-format dataset."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from support.synthetic import write_round_recording
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="session")
+def raw_round(tmp_path_factory) -> Path:
+    raw = tmp_path_factory.mktemp("raw_round")
+    for i, name in enumerate(("00", "01")):
+        write_round_recording(raw, name=name, seed=i)
+    return raw
+
+
+def run(*overrides: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "run.py"), *overrides], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+
+
+def round_overrides(raw: Path, tmp: Path, run_dir: str) -> list[str]:
+    return [f"data=round", f"data.raw_dir={raw}", "data.recordings=null", "data.stride=25", "preset=tiny",
+            f"cache_dir={tmp / 'cache'}", f"hydra.run.dir={tmp / run_dir}", "data.preprocess_workers=1"]
+
+
+def test_cv_baseline_run_writes_record_and_matches_hand_computation(raw_round, tmp_path):
+    proc = run(*round_overrides(raw_round, tmp_path, "cv"), "model=cv", "trainer.limit_test_batches=1.0")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    record = json.loads((tmp_path / "cv" / "metrics.json").read_text())
+    assert record["status"] == "ok" and record["model"] == "cv" and record["choices"]["data"] == "round"
+    assert (tmp_path / "cv" / "config.yaml").exists() and (tmp_path / "cv" / ".hydra" / "overrides.yaml").exists()
+    metrics = record["metrics"]["round"]
+    assert set(metrics) == {"ADE", "FDE", "MR", "APDE", "ANLL", "FNLL"}
+    assert all(np.isfinite(v) for v in metrics.values())
+    assert "ADE" in proc.stdout and "round" in proc.stdout
+
+    # Independent ADE of constant velocity over the test split, in float64.
+    from trajpred.data.dataset import ShardDataset
+
+    ds = ShardDataset(tmp_path / "cache" / "processed" / "round", "test")
+    per_agent = []
+    for i in range(len(ds)):
+        s = ds[i]
+        x = s.x.double().numpy()
+        t = 0.2 * np.arange(1, 26)[None, :, None]
+        pred = x[:, -1, None, :2] + x[:, -1, None, 2:4] * t
+        err = np.linalg.norm(pred - s.y[..., :2].double().numpy(), axis=-1)
+        m = s.fut_mask.numpy()
+        per_agent += [err[a][m[a]].mean() for a in range(len(m)) if m[a].any()]
+    assert metrics["ADE"] == pytest.approx(float(np.mean(per_agent)), rel=1e-5)
+
+
+def test_out_of_range_setting_fails_before_training_with_one_line(raw_round, tmp_path):
+    proc = run(*round_overrides(raw_round, tmp_path, "bad"), "model=cv", "data.pred_len=-1")
+    assert proc.returncode == 2
+    assert "data.pred_len=-1" in proc.stderr and "Traceback" not in proc.stderr
+    record = json.loads((tmp_path / "bad" / "metrics.json").read_text())
+    assert record["status"] == "failed" and "pred_len" in record["error"]
+
+
+def test_mistyped_option_gets_hydras_list_of_options(tmp_path):
+    proc = run("model=cvv", f"hydra.run.dir={tmp_path / 'x'}")
+    assert proc.returncode != 0
+    assert "cvv" in proc.stderr and "Available options" in proc.stderr and "ca" in proc.stderr
+
+
+def test_missing_raw_dir_is_named(tmp_path):
+    proc = run("data=highd", "model=cv", f"hydra.run.dir={tmp_path / 'x'}", f"cache_dir={tmp_path}")
+    assert proc.returncode == 2
+    assert "data.raw_dir" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,0 +1,130 @@
+"""LightningDataModule: raw recordings (real or simulated) -> batched graph samples."""
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import lightning as L
+from torch_geometric.loader import DataLoader
+
+from trajpred.data.dataset import ShardDataset
+from trajpred.data.protocol import Protocol
+from trajpred.data.shards import build_dataset
+from trajpred.errors import ConfigError, DataError
+
+
+class TrajectoryDataModule(L.LightningDataModule):
+    """Preprocessed graph sequences of one dataset, by the MTP-GO protocol.
+
+    ``prepare_data`` simulates the embedded default recordings when
+    ``simulation`` is set (and ``raw_dir`` is not), then preprocesses the raw
+    recordings into ``cache_dir/processed/<name>`` unless an up-to-date copy is
+    there. Loaders yield ``torch_geometric.data.Batch`` objects of the sample
+    contract (:mod:`trajpred.data.sample`).
+
+    Args:
+        name: dataset name used in tables and cache paths (``sim_highway``, ``highd`` ...).
+        source: raw format: ``highd``, ``round``, ``ind`` or ``interaction``.
+        raw_dir: directory of the real recordings; None for simulated data.
+        simulation: ``{scene, num_recordings, duration_s, seed}`` for the
+            SUMO-generated default; None for real data.
+        recordings: recording names to use (e.g. rounD ``["09", ..., "23"]``);
+            None uses every recording found.
+        batch_size: samples per batch.
+        num_workers: DataLoader worker processes.
+        preprocess_workers: recordings preprocessed in parallel.
+        cache_dir: where simulated and preprocessed data live.
+        **protocol: fields of :class:`trajpred.data.protocol.Protocol`
+            (``obs_len``, ``pred_len``, ``radius`` ...).
+    """
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        source: str,
+        raw_dir: str | None = None,
+        simulation: Mapping | None = None,
+        recordings: Sequence[str] | None = None,
+        batch_size: int = 128,
+        num_workers: int = 0,
+        preprocess_workers: int = 2,
+        cache_dir: str = "data_cache",
+        **protocol,
+    ) -> None:
+        super().__init__()
+        if batch_size < 1:
+            raise ConfigError(f"data.batch_size={batch_size}: expected a positive integer")
+        for key in ("target_classes", "split_fractions", "scene_centre"):
+            if protocol.get(key) is not None:
+                protocol[key] = tuple(protocol[key])
+        self.protocol = Protocol(source=source, **protocol)
+        if raw_dir is None and simulation is None:
+            raise ConfigError(f"data={name}: set data.raw_dir=/path/to/{source} recordings")
+        self.name = name
+        self.raw_dir = None if raw_dir is None else Path(os.path.expanduser(str(raw_dir)))
+        self.simulation = None if simulation is None else dict(simulation)
+        self.recordings = None if recordings is None else [str(r) for r in recordings]
+        self.batch_size = batch_size
+        self.num_workers = num_workers
+        self.preprocess_workers = preprocess_workers
+        self.cache_dir = Path(cache_dir)
+        self.datasets: dict[str, ShardDataset] = {}
+
+    @property
+    def processed_dir(self) -> Path:
+        return self.cache_dir / "processed" / self.name
+
+    @property
+    def obs_len(self) -> int:
+        return self.protocol.obs_len
+
+    @property
+    def pred_len(self) -> int:
+        return self.protocol.pred_len
+
+    def _raw_dir(self) -> Path:
+        if self.raw_dir is not None:
+            if not self.raw_dir.is_dir():
+                raise DataError(f"data.raw_dir={self.raw_dir}: no such directory (expected the {self.protocol.source} recordings)")
+            return self.raw_dir
+        from trajpred.data.simulate import simulate_recordings
+
+        sim = dict(self.simulation)
+        scene = sim.pop("scene")
+        out = self.cache_dir / "sim" / f"{scene}-seed{sim.get('seed', 0)}"
+        simulate_recordings(scene, out, **sim)
+        return out
+
+    def prepare_data(self) -> dict:
+        from trajpred.data.readers import list_recordings, read_recording
+
+        raw = self._raw_dir()
+        names = list_recordings(self.protocol.source, raw, self.recordings)
+        read = functools.partial(read_recording, self.protocol.source, raw)
+        return build_dataset(read=read, recordings=names, raw_dir=raw, protocol=self.protocol,
+                             out_dir=self.processed_dir, workers=self.preprocess_workers)
+
+    def setup(self, stage: str | None = None) -> None:
+        for split in ("train", "val", "test"):
+            if split not in self.datasets:
+                self.datasets[split] = ShardDataset(self.processed_dir, split)
+        for split, ds in self.datasets.items():
+            if len(ds) == 0:
+                raise DataError(f"{self.processed_dir}: the {split} split is empty; "
+                                "use more or longer recordings, or a smaller data.stride")
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle,
+                          num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False)

@@ -1,0 +1,131 @@
+"""The LightningModule shared by every model: loss, one step, metrics, optimiser."""
+from __future__ import annotations
+
+import math
+
+import lightning as L
+import torch
+from torch import Tensor, nn
+
+from trajpred.errors import ConfigError, TrajpredError
+from trajpred.metrics import NLL_METRICS, paper_metrics
+from trajpred.metrics.functional import gaussian_nll_2d
+from trajpred.models.prediction import Prediction
+
+
+def masked_mean(values: Tensor, mask: Tensor) -> Tensor:
+    """Mean of ``values`` where ``mask``; 0 (with a gradient) when nothing is valid."""
+    m = mask.to(values.dtype)
+    return (values * m).sum() / m.sum().clamp(min=1.0)
+
+
+class PredictionSystem(L.LightningModule):
+    """Trains and scores one trajectory model on batches of the sample contract.
+
+    Loss: squared position error during ``warmup_epochs`` (MTP-GO's warm-up),
+    then the masked Gaussian NLL of the ground-truth positions; a model without
+    covariance keeps the squared error. Loss covers every agent with a valid
+    future; metrics score ``scored`` agents.
+
+    Args:
+        model: a ``nn.Module`` mapping a batch to a :class:`Prediction`.
+        lr: Adam learning rate.
+        weight_decay: Adam weight decay.
+        warmup_epochs: epochs of squared-error loss before the NLL.
+        lr_decay: multiplicative learning-rate decay per epoch (1 = none).
+        scored: ``"all"`` agents with a future, or ``"target"`` agents only.
+        miss_threshold: MR threshold in metres.
+    """
+
+    def __init__(
+        self,
+        *,
+        model: nn.Module,
+        lr: float = 1e-3,
+        weight_decay: float = 0.0,
+        warmup_epochs: int = 1,
+        lr_decay: float = 1.0,
+        scored: str = "all",
+        miss_threshold: float = 2.0,
+    ) -> None:
+        super().__init__()
+        if scored not in ("all", "target"):
+            raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
+        if not lr > 0:
+            raise ConfigError(f"system.lr={lr}: expected a positive learning rate")
+        self.model = model
+        self.lr, self.weight_decay, self.lr_decay = lr, weight_decay, lr_decay
+        self.warmup_epochs, self.scored = warmup_epochs, scored
+        self.metrics = nn.ModuleDict({s: paper_metrics(miss_threshold) for s in ("val", "test")})
+        self._has_cov: dict[str, bool] = {}
+        self.test_results: dict[str, float | None] = {}
+
+    @property
+    def trainable(self) -> bool:
+        return any(p.requires_grad for p in self.model.parameters())
+
+    def forward(self, batch) -> Prediction:
+        return self.model(batch)
+
+    def _loss(self, pred: Prediction, batch) -> Tensor:
+        target, mask = batch.y[..., :2], batch.fut_mask
+        if pred.cov is None or self.current_epoch < self.warmup_epochs:
+            return masked_mean(((pred.mean - target) ** 2).sum(-1), mask)
+        return masked_mean(gaussian_nll_2d(pred.mean - target, pred.cov), mask)
+
+    def _step(self, batch, stage: str) -> Tensor:
+        pred = self(batch)
+        loss = self._loss(pred, batch)
+        n = int(batch.num_graphs)
+        if not torch.isfinite(loss):
+            raise TrajpredError(
+                f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, epoch {self.current_epoch}, "
+                f"batch of {n} samples (recording/frame/track of the first: {batch.meta[0].tolist()}); "
+                "lower system.lr or check the data"
+            )
+        self.log(f"{stage}/loss", loss, batch_size=n, prog_bar=True, on_step=stage == "train", on_epoch=True)
+        if stage != "train":
+            mask = batch.fut_mask
+            if self.scored == "target":
+                mask = mask & batch.target_mask[:, None]
+            self._has_cov[stage] = pred.cov is not None
+            metrics = self.metrics[stage]
+            for name, metric in metrics.items():
+                if name in NLL_METRICS and pred.cov is None:
+                    continue
+                metric.update(pred.mean.detach(), batch.y[..., :2], mask, cov=None if pred.cov is None else pred.cov.detach())
+        return loss
+
+    def training_step(self, batch, batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def test_step(self, batch, batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def _epoch_end(self, stage: str) -> dict[str, float | None]:
+        results: dict[str, float | None] = {}
+        for name, metric in self.metrics[stage].items():
+            if name in NLL_METRICS and not self._has_cov.get(stage, False):
+                results[name] = None
+                continue
+            value = float(metric.compute())
+            results[name] = None if math.isnan(value) else value
+            metric.reset()
+            self.log(f"{stage}/{name}", value, prog_bar=name in ("ADE", "FDE"))
+        return results
+
+    def on_validation_epoch_end(self) -> None:
+        self._epoch_end("val")
+
+    def on_test_epoch_end(self) -> None:
+        self.test_results = self._epoch_end("test")
+
+    def configure_optimizers(self):
+        optimizer = torch.optim.Adam(self.model.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        if self.lr_decay == 1.0:
+            return optimizer
+        scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=self.lr_decay)
+        return {"optimizer": optimizer, "lr_scheduler": scheduler}

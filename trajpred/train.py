@@ -1,0 +1,140 @@
+"""One run: data, model, Lightning system, fit, test, and the run record.
+
+Every run directory (Hydra's output dir) ends up holding:
+
+- ``.hydra/`` (Hydra's own: composed config, overrides, choices)
+- ``config.yaml`` the fully resolved config
+- ``metrics.json`` status, registry labels, choices, seed, git commit and
+  the test metrics per dataset (the only file the reports read)
+- ``checkpoints/``, ``logs/`` (CSV / TensorBoard)
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+import lightning as L
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
+
+from trajpred.errors import TrajpredError
+
+METRIC_NAMES = ("ADE", "FDE", "MR", "APDE", "ANLL", "FNLL")
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def write_json_atomic(path: Path, payload: dict) -> None:
+    """Write JSON via a temporary file and rename, so readers never see half a file."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(payload, f, indent=2)
+    os.replace(tmp, path)
+
+
+def git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    commit = out.stdout.strip()
+    return (commit + ("+dirty" if dirty else "")) if out.returncode == 0 and commit else None
+
+
+def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -> str:
+    head = f"{'dataset':<14}{'model':<22}" + "".join(f"{m:>9}" for m in METRIC_NAMES)
+    cells = "".join(f"{'—':>9}" if results.get(m) is None else f"{results[m]:>9.3f}" for m in METRIC_NAMES)
+    return f"{head}\n{dataset:<14}{label:<22}{cells}"
+
+
+def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
+    """Build everything from ``cfg``, train (if the model learns), test; return test metrics."""
+    L.seed_everything(cfg.seed, workers=True)
+    datamodule = instantiate(cfg.data)
+    datamodule.prepare_data()
+    datamodule.setup()
+    model = instantiate(cfg.model)
+    system = instantiate(cfg.system, model=model)
+    logger = instantiate(cfg.logger) if cfg.get("logger") else False
+    checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", monitor="val/ADE", mode="min", save_last=True,
+                                 filename="best-epoch{epoch:03d}", auto_insert_metric_name=False)
+    trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint], default_root_dir=str(run_dir))
+    if system.trainable:
+        trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
+        best = checkpoint.best_model_path or None
+        trainer.test(system, datamodule=datamodule, ckpt_path=best, weights_only=False)
+    else:
+        model.fit(datamodule.train_dataloader())
+        (run_dir / "checkpoints").mkdir(exist_ok=True)
+        torch.save(model.state_dict(), run_dir / "checkpoints" / "model.pt")
+        trainer.test(system, datamodule=datamodule)
+    return dict(system.test_results)
+
+
+def user_error(err: BaseException) -> TrajpredError | None:
+    """The user-facing error behind ``err`` (Hydra wraps errors raised in ``instantiate``)."""
+    seen: BaseException | None = err
+    while seen is not None:
+        if isinstance(seen, TrajpredError):
+            return seen
+        if isinstance(seen, MissingMandatoryValue):
+            key = seen.full_key or "?"
+            return TrajpredError(f"{key} is not set: pass {key}=... on the command line")
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+def main(cfg: DictConfig) -> dict:
+    """Hydra entry: run, then write ``metrics.json`` whatever happened."""
+    hc = HydraConfig.get()
+    run_dir = Path(hc.runtime.output_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
+    record = {
+        "status": "running",
+        "error": None,
+        "table": cfg.get("table"),
+        "row": cfg.get("row"),
+        "label": cfg.get("label") or choices.get("model"),
+        "model": choices.get("model"),
+        "choices": choices,
+        "seed": int(cfg.seed),
+        "scored": cfg.system.get("scored", "all"),
+        "git_commit": git_commit(),
+        "metrics": {},
+    }
+    write_json_atomic(run_dir / "metrics.json", record)
+    dataset = str(cfg.data.name)
+    try:
+        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        results = fit_and_test(cfg, run_dir)
+        record.update(status="ok", metrics={dataset: results})
+        print(format_metrics(dataset, str(record["label"]), results))
+    except Exception as err:  # a failed sweep job must still leave its record
+        user = user_error(err)
+        if user is not None:
+            record.update(status="failed", error=str(user))
+            print(f"error: {user}", file=sys.stderr)
+            if hc.mode != RunMode.MULTIRUN:
+                write_json_atomic(run_dir / "metrics.json", record)
+                sys.exit(2)
+            return record
+        record.update(status="failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
+        if hc.mode != RunMode.MULTIRUN:
+            write_json_atomic(run_dir / "metrics.json", record)
+            raise
+        traceback.print_exc()
+    finally:
+        write_json_atomic(run_dir / "metrics.json", record)
+    return record
