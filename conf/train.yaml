@@ -1,5 +1,6 @@
 # Main config: `python run.py [group=option ...] [key=value ...]`.
 defaults:
+  - _self_
   - data: sim_highway
   - model: proposed
   - encoder: mixed
@@ -9,13 +10,14 @@ defaults:
   - logger: csv
   - experiment: null
   - preset: quick
-  - _self_
 
 seed: 1234
 # Resume training from a Lightning checkpoint (path), or null.
 ckpt_path: null
 # Where simulated / preprocessed data is cached (relative to the working directory).
 cache_dir: ${oc.env:TRAJPRED_CACHE,data_cache}
+# Sweeps: a job whose run directory already holds an ok record returns at once.
+skip_if_done: false
 # Registry labels; set by experiment/*.yaml so reports never parse directory names.
 table: null
 row: null

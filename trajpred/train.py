@@ -101,6 +101,14 @@ def main(cfg: DictConfig) -> dict:
     run_dir = Path(hc.runtime.output_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
+    if cfg.get("skip_if_done"):
+        try:
+            previous = json.loads((run_dir / "metrics.json").read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            previous = {}
+        if previous.get("status") == "ok":
+            print(f"finished earlier, skipped: {run_dir}")
+            return previous
     record = {
         "status": "running",
         "error": None,

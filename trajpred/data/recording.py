@@ -54,6 +54,9 @@ AGENT_COLUMNS: dict[str, str] = {
     "width": "float64",  # metres, across the direction of travel
     "length": "float64",  # metres, along the direction of travel
     "driving_direction": "int64",  # highD 1 (towards -x) / 2 (towards +x); 0 elsewhere
+    # highD tracksMeta numLaneChanges (0 for other sources): preprocessing
+    # picks lane-changing targets at a denser stride (DESIGN §2).
+    "num_lane_changes": "int64",
 }
 
 

@@ -12,6 +12,7 @@ manifest whose hash differs from the current inputs and settings is rebuilt.
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -119,6 +120,19 @@ def build_dataset(
     manifest = read_manifest(out_dir)
     if manifest is not None and manifest.get("hash") == digest:
         return manifest
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    # Parallel sweep jobs may prepare the same dataset: one builds, the others wait and reuse.
+    with open(out_dir.parent / f".{out_dir.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        manifest = read_manifest(out_dir)
+        if manifest is not None and manifest.get("hash") == digest:
+            return manifest
+        return _build(read=read, recordings=recordings, raw_dir=raw_dir, protocol=protocol, out_dir=out_dir,
+                      digest=digest, workers=workers, shard_size=shard_size, log=log)
+
+
+def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path, digest: str, workers: int,
+           shard_size: int, log) -> dict:
 
     jobs = [(read, name, i, protocol) for i, name in enumerate(recordings)]
     if workers > 1 and len(jobs) > 1:
@@ -127,8 +141,6 @@ def build_dataset(
     else:
         parts = [_process_one(job) for job in jobs]
     arrays = _concat(parts)
-
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         shards: dict[str, list[str]] = {}

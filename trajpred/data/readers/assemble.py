@@ -1,0 +1,180 @@
+"""Shared steps that turn validated columns into a canonical :class:`Recording`.
+
+Both readers (levelX, INTERACTION) use these: class-label mapping, the sort
+and consecutive-frame check, per-track spans, per-track finite differences
+and the final frames with exact :data:`TRACK_COLUMNS` / :data:`AGENT_COLUMNS`
+dtypes. All work on whole arrays; rows are assumed grouped by dense track
+index where a function says so.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from trajpred.data.recording import AGENT_COLUMNS, CLASS_ALIASES, TRACK_COLUMNS
+from trajpred.errors import DataError
+
+from .csvio import file_line
+
+#: Below this speed (m/s) a velocity direction is noise, not a heading.
+MIN_HEADING_SPEED = 0.1
+
+
+def canonical_classes(labels: np.ndarray, *, path: Path, column: str) -> np.ndarray:
+    """Map a file's class labels through :data:`CLASS_ALIASES` (case-insensitive).
+
+    Args:
+        labels: [R] object array of stripped labels, row ``i`` = file line ``i + 2``.
+        path: the file (for errors).
+        column: the label column's name (for errors).
+
+    Returns:
+        [R] object array of canonical class names.
+
+    Raises:
+        DataError: at the first row whose label is not a known alias.
+    """
+    # Map the few distinct labels, not every row.
+    unique, inverse = np.unique(labels.astype(str), return_inverse=True)
+    mapped = np.array([CLASS_ALIASES.get(label.lower()) for label in unique], dtype=object)
+    unknown = np.array([m is None for m in mapped], dtype=bool)
+    if unknown.any():
+        row = int(np.flatnonzero(unknown[inverse])[0])
+        valid = ", ".join(sorted(CLASS_ALIASES))
+        raise DataError(
+            f"{path}: column {column!r}, line {file_line(row)}: unknown class {str(labels[row])!r}; "
+            f"valid labels (case-insensitive): {valid}"
+        )
+    return mapped[inverse]
+
+
+def sort_and_check_frames(
+    track: np.ndarray,
+    frame: np.ndarray,
+    *,
+    lines: np.ndarray,
+    track_ids: Sequence[str],
+    track_paths: Sequence[str | Path],
+) -> np.ndarray:
+    """Order rows by (track, frame) and require consecutive frames per track.
+
+    Args:
+        track: [R] int64 dense track index per row.
+        frame: [R] int64 frame per row.
+        lines: [R] file line of each row (for errors).
+        track_ids: source id of each dense track (for errors).
+        track_paths: file each dense track was read from (for errors).
+
+    Returns:
+        [R] permutation that sorts the rows by track, then frame.
+
+    Raises:
+        DataError: a track with a repeated frame or a gap between frames.
+    """
+    order = np.lexsort((frame, track))
+    t, f = track[order], frame[order]
+    same = t[1:] == t[:-1]
+    step = f[1:] - f[:-1]
+    bad = same & (step != 1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        k = int(t[i])
+        a, b = int(lines[order[i]]), int(lines[order[i + 1]])
+        what = (
+            f"frame {int(f[i])} appears twice (lines {a} and {b})"
+            if step[i] == 0
+            else f"frames jump from {int(f[i])} to {int(f[i + 1])} (lines {a} and {b})"
+        )
+        raise DataError(
+            f"{track_paths[k]}: track id {track_ids[k]!r}: {what}; "
+            "expected consecutive frames from a track's first to its last frame"
+        )
+    return order
+
+
+def track_spans(track: np.ndarray, frame: np.ndarray, n_tracks: int) -> tuple[np.ndarray, ...]:
+    """Row count and first/last frame of each dense track.
+
+    Args:
+        track: [R] int64, sorted (rows grouped by track, frames ascending).
+        frame: [R] int64 in the same order.
+        n_tracks: number of dense tracks.
+
+    Returns:
+        ``(count, first, last)``, each [n_tracks] int64; first/last are -1 for
+        a track without rows.
+    """
+    count = np.bincount(track, minlength=n_tracks).astype(np.int64)
+    end = np.cumsum(count)
+    start = end - count
+    present = count > 0
+    first = np.full(n_tracks, -1, dtype=np.int64)
+    last = np.full(n_tracks, -1, dtype=np.int64)
+    first[present] = frame[start[present]]
+    last[present] = frame[end[present] - 1]
+    return count, first, last
+
+
+def per_track_gradient(values: np.ndarray, track: np.ndarray, dt: float) -> np.ndarray:
+    """Time derivative within each track, like ``np.gradient`` on each block.
+
+    Central differences inside a track, one-sided at its first and last row,
+    0 for a single-row track; never across two tracks.
+
+    Args:
+        values: [R] float64 signal, rows grouped by track with consecutive frames.
+        track: [R] int64 dense track index (sorted).
+        dt: seconds per frame.
+
+    Returns:
+        [R] float64 derivative (units of ``values`` per second).
+    """
+    n = len(values)
+    if n == 0:
+        return np.zeros(0, dtype=np.float64)
+    first = np.ones(n, dtype=bool)
+    first[1:] = track[1:] != track[:-1]
+    last = np.ones(n, dtype=bool)
+    last[:-1] = track[1:] != track[:-1]
+    idx = np.arange(n)
+    # Neighbour indices clamped to the track: at an end the row itself.
+    nxt = np.where(last, idx, idx + 1)
+    prv = np.where(first, idx, idx - 1)
+    span = (nxt - prv).astype(np.float64)
+    out = np.zeros(n, dtype=np.float64)
+    moving = span > 0  # single-row tracks have span 0 -> derivative 0
+    out[moving] = (values[nxt[moving]] - values[prv[moving]]) / (span[moving] * dt)
+    return out
+
+
+def tracks_frame(**columns: np.ndarray) -> pd.DataFrame:
+    """Canonical ``Recording.tracks``: exactly :data:`TRACK_COLUMNS`, in order and dtype."""
+    return pd.DataFrame(
+        {name: np.asarray(columns[name]).astype(dtype) for name, dtype in TRACK_COLUMNS.items()}
+    )
+
+
+def agents_frame(**columns: np.ndarray) -> pd.DataFrame:
+    """Canonical ``Recording.agents``: exactly :data:`AGENT_COLUMNS`, in order and dtype.
+
+    ``object`` columns are built as numpy object arrays of ``str`` explicitly:
+    pandas >= 3 would otherwise infer its own string dtype.
+    """
+    data = {}
+    for name, dtype in AGENT_COLUMNS.items():
+        values = np.asarray(columns[name])
+        data[name] = (
+            pd.Series(values.astype(str).astype(object), dtype=object)
+            if dtype == "object"
+            else values.astype(dtype)
+        )
+    return pd.DataFrame(data)
+
+
+def require_rows(n_rows: int, *, path: Path, what: str) -> None:
+    """Raise when a recording has no track rows."""
+    if n_rows == 0:
+        raise DataError(f"{path}: no data rows ({what}); expected at least one track row")

@@ -1,0 +1,68 @@
+"""CLI: ``python -m trajpred.report table1|table2 [ROOTS...] [--out DIR] [--paper] [--datasets a,b]``.
+
+Prints the table to the terminal and writes ``<table>.md``, ``<table>.tex`` and
+``<table>.csv`` into ``--out`` (default: the first root). Exit status 0 on
+success, 1 when no runs for the table were found (nothing is written).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+from trajpred.report.collect import collect_runs, find_metrics_files
+from trajpred.report.tables import TABLES, build_table, render_terminal, write_table
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m trajpred.report",
+        description="Rebuild the paper's Table 1 / Table 2 from run outputs (metrics.json).",
+    )
+    parser.add_argument("table", choices=TABLES, help="which table to build")
+    parser.add_argument("roots", nargs="*", type=Path, default=[Path("outputs")],
+                        help="directories searched recursively for metrics.json "
+                             "(default: outputs/)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="where to write the .md/.tex/.csv files (default: the first root)")
+    parser.add_argument("--paper", action="store_true",
+                        help="add the paper's numbers beside ours (sim data: labelled reference "
+                             "from the real dataset)")
+    parser.add_argument("--datasets", default=None,
+                        help="comma-separated dataset keys to include, e.g. highd,round")
+    parser.add_argument("--decimals", type=int, default=2,
+                        help="digits after the point (default 2, as in the paper)")
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run the CLI; returns the exit status."""
+    args = _parser().parse_args(argv)
+    roots: list[Path] = args.roots
+    missing = [str(r) for r in roots if not r.exists()]
+    for root in missing:
+        print(f"warning: {root} does not exist", file=sys.stderr)
+    datasets = [d.strip() for d in args.datasets.split(",") if d.strip()] if args.datasets else None
+
+    where = ", ".join(map(str, roots))
+    if not find_metrics_files(roots):
+        print(f"no runs found: no metrics.json below {where}", file=sys.stderr)
+        return 1
+    table = build_table(collect_runs(roots), args.table, datasets=datasets,
+                        paper=args.paper, decimals=args.decimals)
+    if not table.blocks:
+        only = f" for datasets {','.join(datasets)}" if datasets else ""
+        print(f"no {args.table} runs found{only} below {where} "
+              f"(metrics.json files exist, but none name table {args.table!r})", file=sys.stderr)
+        return 1
+
+    sys.stdout.write(render_terminal(table))
+    out_dir = args.out if args.out is not None else roots[0]
+    written = write_table(table, out_dir)
+    print("wrote " + ", ".join(map(str, written)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
