@@ -4,6 +4,8 @@ DATASETS ?= sim_highway,sim_round
 SEEDS ?= 0
 PRESET ?= quick
 OUT ?= outputs
+# Extra Hydra overrides for every sweep job, e.g. OVERRIDES='trainer=gpu'
+OVERRIDES ?=
 
 .PHONY: install run test test-slow bench bench-data bench-model table1 table2 clean
 
@@ -30,10 +32,10 @@ bench-model: install
 	$(PYTHON) -m trajpred.bench.model
 
 table1: install
-	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1
+	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1 $(OVERRIDES)
 
 table2: install
-	$(PYTHON) -m trajpred.sweep table2 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table2
+	$(PYTHON) -m trajpred.sweep table2 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table2 $(OVERRIDES)
 
 clean:
 	rm -rf outputs multirun .pytest_cache

@@ -2,7 +2,7 @@
 _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: highd
 source: highd
-raw_dir: ???
+raw_dir: ${oc.env:HIGHD_DIR,null}  # or set $HIGHD_DIR
 simulation: null
 recordings: null  # all of 01-60
 obs_len: 10

@@ -2,7 +2,7 @@
 _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: ind
 source: ind
-raw_dir: ???
+raw_dir: ${oc.env:IND_DIR,null}  # or set $IND_DIR
 simulation: null
 recordings: ["18", "19", "20", "21", "22", "23", "24", "25", "26", "27", "28", "29"]
 obs_len: 15

@@ -3,7 +3,7 @@
 _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: interaction
 source: interaction
-raw_dir: ???
+raw_dir: ${oc.env:INTERACTION_DIR,null}  # or set $INTERACTION_DIR
 simulation: null
 recordings: null
 obs_len: 15

@@ -2,7 +2,7 @@
 _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: round
 source: round
-raw_dir: ???
+raw_dir: ${oc.env:ROUND_DIR,null}  # or set $ROUND_DIR
 simulation: null
 recordings: ["09", "10", "11", "12", "13", "15", "16", "17", "18", "19", "20", "21", "22", "23"]
 obs_len: 15

@@ -6,3 +6,4 @@ gradient_clip_val: 5.0
 deterministic: false
 log_every_n_steps: 10
 enable_model_summary: false
+enable_progress_bar: true

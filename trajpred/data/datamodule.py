@@ -62,7 +62,7 @@ class TrajectoryDataModule(L.LightningDataModule):
                 protocol[key] = tuple(protocol[key])
         self.protocol = Protocol(source=source, **protocol)
         if raw_dir is None and simulation is None:
-            raise ConfigError(f"data={name}: set data.raw_dir=/path/to/{source} recordings")
+            raise ConfigError(f"data={name}: set data.raw_dir=/path/to/{source} recordings (or ${name.upper()}_DIR)")
         self.name = name
         self.raw_dir = None if raw_dir is None else Path(os.path.expanduser(str(raw_dir)))
         self.simulation = None if simulation is None else dict(simulation)
