@@ -1,0 +1,154 @@
+"""Export and plot a finished run: a tiny proposed-model run made with ``run.py`` in a subprocess."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from support.synthetic import write_round_recording
+from trajpred.errors import TrajpredError
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def proposed_run(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("export_plot")
+    raw = tmp / "raw"
+    for i, name in enumerate(("00", "01")):
+        write_round_recording(raw, name=name, seed=i, n_frames=2500)
+    run_dir = tmp / "run"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "run.py"), "data=round", f"data.raw_dir={raw}", "data.recordings=null",
+         "data.stride=25", "data.num_workers=0", "data.preprocess_workers=1", "preset=tiny", "model=proposed",
+         "encoder.hidden=16", "model.control_dim=8", "trainer.limit_train_batches=1",
+         "trainer.limit_val_batches=1", "trainer.limit_test_batches=1",
+         f"cache_dir={tmp / 'cache'}", f"hydra.run.dir={run_dir}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"})  # tiny batches: one thread is far faster on a busy machine
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return run_dir
+
+
+def test_export_matches_checkpoint_and_has_controls(proposed_run, tmp_path):
+    from trajpred.export import export_run
+    from trajpred.inspect_run import find_checkpoint
+
+    paths = export_run(proposed_run, scenes=2, out=tmp_path / "export", log=lambda *_: None)
+    assert paths["pt"].is_file() and paths["json"].is_file()
+    assert not [p for p in (tmp_path / "export").iterdir() if p.name.startswith(".")]  # no temp files left
+    data = torch.load(paths["pt"], weights_only=True)
+    summary = json.loads(paths["json"].read_text())
+
+    ckpt = find_checkpoint(proposed_run)
+    assert ckpt.name.startswith("best-")
+    state = torch.load(ckpt, map_location="cpu", weights_only=True)["state_dict"]
+    expected = {"A": "model.dynamics.A", "B": "model.dynamics.B", "A3": "model.decoder.A3", "B3": "model.decoder.B3"}
+    assert set(data["matrices"]) == set(expected) and data["has_interpretability"]
+    for name, key in expected.items():
+        assert torch.equal(data["matrices"][name], state[key]), name
+        np.testing.assert_allclose(summary["matrices"][name]["values"], state[key].numpy(), atol=1e-5)
+    assert data["matrices"]["B"].shape == (4, 8) and data["matrices"]["A3"].shape == (8, 8)
+    assert len(summary["matrices"]["A"]["eigenvalues"]) == 4
+
+    assert len(data["scenes"]) == 2 and summary["num_scenes"] == 2
+    for scene, info in zip(data["scenes"], summary["scenes"]):
+        n = scene["x"].shape[0]
+        assert scene["u"].shape == (n, 25, 8)
+        assert scene["mean"].shape == (n, 25, 2) and scene["cov"].shape == (n, 25, 2, 2)
+        assert torch.equal(scene["gt"], scene["y"][..., :2]) and scene["fut_mask"].shape == (n, 25)
+        assert scene["target_mask"][0] and scene["target_mask"].sum() == 1
+        assert info["shapes"]["u"] == [n, 25, 8] and info["num_agents"] == n
+        assert info["recording"] in ("00", "01") and info["agents"][0]["target"]
+
+
+def test_plot_writes_readable_pngs(proposed_run, capsys):
+    import matplotlib.image
+
+    from trajpred.plot import main
+
+    assert main([str(proposed_run), "--scenes", "2"]) == 0
+    printed = capsys.readouterr().out.split()
+    pngs = sorted((proposed_run / "plots").glob("*.png"))
+    assert len(pngs) == 2 and sorted(printed) == sorted(str(p) for p in pngs)
+    for p in pngs:
+        img = matplotlib.image.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
+
+
+def test_ellipse_axes_by_hand():
+    from trajpred.plot import CHI2_95_2DOF_SCALE, ellipse_axes, ellipse_steps
+
+    major, minor, angle = ellipse_axes(np.diag([4.0, 1.0]), 2.0)
+    assert (major, minor) == pytest.approx((4.0, 2.0)) and angle % 180 == pytest.approx(0.0, abs=1e-9)
+    major, minor, angle = ellipse_axes(torch.diag(torch.tensor([1.0, 9.0])), 2.0)
+    assert (major, minor) == pytest.approx((6.0, 2.0)) and angle % 180 == pytest.approx(90.0)
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    rot = np.array([[c, -s], [s, c]])
+    major, minor, angle = ellipse_axes(rot @ np.diag([9.0, 1.0]) @ rot.T, 2.0)
+    assert (major, minor) == pytest.approx((6.0, 2.0)) and angle % 180 == pytest.approx(30.0)
+    # 95 % region of a 2-D Gaussian: P(chi2_2 <= k^2) = 1 - exp(-k^2 / 2)
+    assert 1 - math.exp(-CHI2_95_2DOF_SCALE**2 / 2) == pytest.approx(0.95)
+    assert ellipse_steps(25, 5) == [4, 9, 14, 19, 24] and ellipse_steps(7, 5) == [4, 6]
+
+
+def test_model_without_interpretability_exports_predictions_only(proposed_run, tmp_path):
+    """A CV baseline run (config + checkpoints/model.pt), made from the proposed run's config."""
+    from trajpred.export import export_run
+    from trajpred.models.baselines.kinematic import ConstantVelocity
+
+    cfg = yaml.safe_load((proposed_run / "config.yaml").read_text())
+    cfg["model"] = {"_target_": "trajpred.models.baselines.kinematic.ConstantVelocity", "pred_len": 25, "dt": 0.2}
+    run_dir = tmp_path / "cv"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg))
+    cv = ConstantVelocity(pred_len=25, dt=0.2)
+    cv.noise_cov.mul_(3.0)
+    torch.save(cv.state_dict(), run_dir / "checkpoints" / "model.pt")
+
+    lines: list[str] = []
+    paths = export_run(run_dir, scenes=1, log=lines.append)
+    assert paths["pt"].parent == run_dir / "export"
+    assert "no interpretability()" in lines[0] and "predictions only" in lines[0]
+    data = torch.load(paths["pt"], weights_only=True)
+    assert data["matrices"] == {} and not data["has_interpretability"]
+    scene = data["scenes"][0]
+    assert scene["u"] is None and scene["mean"].shape[1:] == (25, 2)
+    assert torch.allclose(scene["cov"][0], 3.0 * torch.eye(2).expand(25, 2, 2))  # weights came from model.pt
+    assert json.loads(paths["json"].read_text())["matrices"] == {}
+
+
+def test_not_a_run_gives_one_clear_line(proposed_run, tmp_path, capsys):
+    from trajpred.export import main as export_main
+    from trajpred.inspect_run import load_run
+    from trajpred.plot import main as plot_main
+
+    with pytest.raises(TrajpredError, match="not a run directory"):
+        load_run(tmp_path)
+    assert export_main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "not a run directory" in err and len(err.splitlines()) == 1
+    assert plot_main([str(tmp_path / "missing")]) == 2
+    assert "no such directory" in capsys.readouterr().err
+
+    no_ckpt = tmp_path / "no_ckpt"
+    no_ckpt.mkdir()
+    (no_ckpt / "config.yaml").write_text((proposed_run / "config.yaml").read_text())
+    with pytest.raises(TrajpredError, match="no checkpoint"):
+        load_run(no_ckpt)

@@ -1,0 +1,277 @@
+"""Reopen a finished run directory: config, data and trained weights.
+
+A run directory (see :mod:`trajpred.train`) holds ``config.yaml`` (the resolved
+config) and ``checkpoints/``. :func:`load_run` rebuilds the datamodule, the
+model and the :class:`~trajpred.lit.system.PredictionSystem` from the config
+with ``hydra.utils.instantiate`` and loads the weights of the best checkpoint
+(``best-*.ckpt``; else ``last.ckpt``; ``model.pt`` for untrained baselines).
+
+Only the splits asked for are loaded (default: test), so inspecting a run on a
+large dataset does not read the training shards. If the preprocessed cache is
+already there with the run's protocol, the raw recordings are not needed.
+
+Used by ``python -m trajpred.export`` and ``python -m trajpred.plot``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+from torch_geometric.data import Batch, Data
+
+import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
+from trajpred.errors import TrajpredError
+from trajpred.models.prediction import Prediction
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+class LoadedRun(NamedTuple):
+    """``cfg, datamodule, system = load_run(run_dir)``."""
+
+    cfg: DictConfig
+    datamodule: object
+    system: object
+
+
+def read_config(run_dir: str | Path) -> DictConfig:
+    """The resolved ``config.yaml`` of a run; :class:`TrajpredError` if ``run_dir`` is not a run."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise TrajpredError(f"{run_dir}: no such directory (expected a run directory written by run.py)")
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise TrajpredError(f"{run_dir}: not a run directory (no config.yaml; expected the output dir of run.py)")
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as err:  # yaml errors come in many types
+        msg = f"{path}: cannot read the run config ({type(err).__name__}: {err})"
+        raise TrajpredError(msg.splitlines()[0]) from err
+    if not isinstance(cfg, DictConfig) or "model" not in cfg or "data" not in cfg or "system" not in cfg:
+        raise TrajpredError(f"{path}: not a run config (expected the keys data, model and system)")
+    return cfg
+
+
+def read_record(run_dir: str | Path) -> dict:
+    """``metrics.json`` of a run, or ``{}`` if it is missing or unreadable."""
+    try:
+        return json.loads((Path(run_dir) / "metrics.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def find_checkpoint(run_dir: str | Path) -> Path:
+    """The weights to load: the best Lightning checkpoint, else ``last.ckpt``, else ``model.pt``.
+
+    With several ``best-*.ckpt`` (a resumed run), the one ``last.ckpt`` names as
+    best wins, else the newest.
+    """
+    ckpt_dir = Path(run_dir) / "checkpoints"
+    best = sorted(ckpt_dir.glob("best-*.ckpt")) if ckpt_dir.is_dir() else []
+    if len(best) == 1:
+        return best[0]
+    if best:
+        named = _best_named_in_last(ckpt_dir)
+        if named is not None and named in best:
+            return named
+        return max(best, key=lambda p: p.stat().st_mtime)
+    for name in ("last.ckpt", "model.pt"):
+        if (ckpt_dir / name).is_file():
+            return ckpt_dir / name
+    raise TrajpredError(f"{run_dir}: run has no checkpoint (expected checkpoints/best-*.ckpt, last.ckpt or model.pt; "
+                        "did the run finish?)")
+
+
+def _best_named_in_last(ckpt_dir: Path) -> Path | None:
+    try:
+        state = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)
+    except Exception:
+        return None
+    for key, value in (state.get("callbacks") or {}).items():
+        if key.startswith("ModelCheckpoint") and isinstance(value, dict) and value.get("best_model_path"):
+            return ckpt_dir / Path(value["best_model_path"]).name
+    return None
+
+
+def _resolve_path(value: str | None, run_dir: Path) -> str | None:
+    """A relative path of the config was relative to the working directory of the run,
+    which is not recorded: try the current directory, then the repository root."""
+    if value is None:
+        return None
+    p = Path(os.path.expanduser(str(value)))
+    if p.is_absolute():
+        return str(p)
+    for base in (Path.cwd(), REPO_ROOT, run_dir):
+        if (base / p).exists():
+            return str((base / p).resolve())
+    return str(p)
+
+
+def _instantiate(config, **kwargs):
+    """``hydra.utils.instantiate``, with the user-facing error unwrapped from Hydra's wrapper."""
+    from trajpred.train import user_error
+
+    try:
+        return instantiate(config, **kwargs)
+    except Exception as err:
+        user = user_error(err)
+        if user is not None and user is not err:
+            raise user from err
+        raise
+
+
+def _load_state(path: Path) -> dict:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        msg = f"{path}: cannot read the checkpoint ({type(err).__name__}: {err})"
+        raise TrajpredError(msg.splitlines()[0]) from err
+    if not isinstance(state, dict):
+        raise TrajpredError(f"{path}: not a checkpoint (expected a dict of tensors)")
+    return state
+
+
+def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_dir: str | None = None,
+             checkpoint: str | Path | None = None) -> LoadedRun:
+    """Rebuild a finished run.
+
+    Args:
+        run_dir: the run directory (Hydra output dir of ``run.py``).
+        splits: dataset splits to load into ``datamodule.datasets``.
+        cache_dir: override of the run's ``data.cache_dir`` (e.g. the cache moved).
+        checkpoint: weights file to load instead of :func:`find_checkpoint`'s.
+
+    Returns:
+        ``(cfg, datamodule, system)``; the system is in eval mode on the CPU.
+
+    Raises:
+        TrajpredError: not a run directory, no checkpoint, weights that do not
+            fit the model, or data that cannot be found.
+    """
+    from trajpred.data.dataset import ShardDataset
+    from trajpred.data.shards import read_manifest
+
+    run_dir = Path(run_dir)
+    cfg = read_config(run_dir)
+    ckpt = Path(checkpoint) if checkpoint is not None else find_checkpoint(run_dir)
+
+    data_cfg = OmegaConf.to_container(cfg.data, resolve=True)
+    data_cfg["cache_dir"] = cache_dir if cache_dir is not None else _resolve_path(data_cfg.get("cache_dir"), run_dir)
+    if data_cfg.get("raw_dir") is not None:
+        data_cfg["raw_dir"] = _resolve_path(data_cfg["raw_dir"], run_dir)
+    data_cfg["num_workers"] = 0
+    datamodule = _instantiate(data_cfg)
+    manifest = read_manifest(datamodule.processed_dir)
+    # Reuse the cache when it was built with this protocol (no raw data needed); else (re)build it.
+    if manifest is None or manifest.get("protocol") != json.loads(json.dumps(datamodule.protocol.to_dict())) or (
+            datamodule.recordings is not None and manifest.get("recordings") != datamodule.recordings):
+        datamodule.prepare_data()
+    for split in splits:
+        datamodule.datasets[split] = ShardDataset(datamodule.processed_dir, split)
+
+    system = _instantiate(cfg.system, model=_instantiate(cfg.model))
+    state = _load_state(ckpt)
+    # A Lightning checkpoint holds the whole system; model.pt (untrained baselines) the model's state_dict.
+    target, weights = (system, state["state_dict"]) if "state_dict" in state else (system.model, state)
+    where = f"{ckpt}: weights do not fit the model built from {run_dir / 'config.yaml'}"
+    try:
+        result = target.load_state_dict(weights, strict=False)
+    except RuntimeError as err:
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+        detail = next((ln for ln in lines if "size mismatch" in ln), lines[-1] if lines else type(err).__name__)
+        raise TrajpredError(f"{where} ({detail})") from err
+    if result.missing_keys or result.unexpected_keys:
+        parts = [f"{label} {', '.join(keys[:3])}{' ...' if len(keys) > 3 else ''}"
+                 for label, keys in (("missing", result.missing_keys), ("unexpected", result.unexpected_keys)) if keys]
+        raise TrajpredError(f"{where} ({'; '.join(parts)}); has the model code changed since the run?")
+    system.eval()
+    return LoadedRun(cfg, datamodule, system)
+
+
+# --- helpers shared by export and plot ---------------------------------------------------------------------------
+
+
+def first_scenes(datamodule, n: int, split: str = "test") -> list[tuple[int, Data]]:
+    """The first ``n`` samples (scenes) of ``split`` as ``(index, Data)``."""
+    if n < 1:
+        raise TrajpredError(f"--scenes={n}: expected a positive number of scenes")
+    ds = datamodule.datasets[split]
+    return [(i, ds[i]) for i in range(min(n, len(ds)))]
+
+
+@torch.no_grad()
+def predict_scenes(system, samples: Sequence[Data]) -> list[Prediction]:
+    """The model's predictions for several scenes (one batched forward), split per scene,
+    detached, on the CPU. Node-indexed tensors (first dim = number of nodes) are sliced
+    per scene; any other extras are passed to every scene whole."""
+    if not samples:
+        return []
+    batch = Batch.from_data_list(list(samples))
+    pred = system(batch)
+    n, ptr = int(batch.num_nodes), batch.ptr.tolist()
+
+    def part(t: Tensor | None, lo: int, hi: int) -> Tensor | None:
+        if t is None:
+            return None
+        t = t.detach().cpu()
+        return t[lo:hi].clone() if t.ndim and t.shape[0] == n else t
+
+    out = []
+    for lo, hi in zip(ptr[:-1], ptr[1:]):
+        extras = {k: part(v, lo, hi) for k, v in (pred.extras or {}).items() if isinstance(v, Tensor)}
+        out.append(Prediction(mean=part(pred.mean, lo, hi), cov=part(pred.cov, lo, hi),
+                              mode_mean=part(pred.mode_mean, lo, hi), mode_cov=part(pred.mode_cov, lo, hi),
+                              mode_prob=part(pred.mode_prob, lo, hi), extras=extras or None))
+    return out
+
+
+def predict_scene(system, sample: Data) -> Prediction:
+    """The model's prediction for one scene (all its agents), detached, on the CPU."""
+    return predict_scenes(system, [sample])[0]
+
+
+def scene_meta(datamodule, sample: Data, index: int, split: str = "test") -> dict:
+    """Where a scene comes from: recording (index and name), first observed frame, target track."""
+    rec, frame, track = (int(v) for v in sample.meta.reshape(-1).tolist())
+    names = datamodule.datasets[split].manifest.get("recordings") or []
+    return {
+        "split": split,
+        "index": int(index),
+        "recording_index": rec,
+        "recording": names[rec] if 0 <= rec < len(names) else None,
+        "first_frame": frame,
+        "target_track": track,
+        "num_agents": int(sample.num_nodes),
+        "origin": [float(v) for v in sample.origin.reshape(-1)],
+        "flip": [float(v) for v in sample.flip.reshape(-1)],
+    }
+
+
+def model_label(cfg: DictConfig, record: dict) -> str:
+    """A short model name: the run's registry label, else its model choice, else the class name."""
+    label = record.get("label") or record.get("model")
+    if label:
+        return str(label)
+    return str(cfg.model.get("_target_", "model")).rsplit(".", 1)[-1]
+
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
