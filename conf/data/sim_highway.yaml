@@ -3,7 +3,7 @@ _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: sim_highway
 source: highd
 raw_dir: null
-simulation: {scene: highway, num_recordings: 2, duration_s: 420.0, seed: 0}
+simulation: {scene: highway, num_recordings: 4, duration_s: 300.0, seed: 1234}
 recordings: null
 obs_len: 10
 pred_len: 25

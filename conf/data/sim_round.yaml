@@ -3,7 +3,7 @@ _target_: trajpred.data.datamodule.TrajectoryDataModule
 name: sim_round
 source: round
 raw_dir: null
-simulation: {scene: roundabout, num_recordings: 2, duration_s: 600.0, seed: 0}
+simulation: {scene: roundabout, num_recordings: 4, duration_s: 400.0, seed: 1234}
 recordings: null
 obs_len: 15
 pred_len: 25

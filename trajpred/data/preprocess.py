@@ -141,7 +141,7 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
     agents = rec.agents
     direction = agents["driving_direction"].to_numpy()
     length_m = agents["length"].to_numpy(np.float64)
-    pos = tr[["x", "y"]].to_numpy(np.float64)
+    pos = tr[["x", "y"]].to_numpy(np.float64, copy=True)
     if rec.source == "highd":
         # MTP-GO works with the front centre of each vehicle.
         ahead = np.where(direction[track_col] == 1, -1.0, 1.0)

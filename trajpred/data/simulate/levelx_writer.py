@@ -1,0 +1,119 @@
+"""Write tables in the exact levelX (highD / rounD) CSV schemas.
+
+The header constants are the real datasets' header rows (see
+``shared/data/formats``); they are kept here so the writer and its tests work
+without that folder.
+
+CSV text is formatted with one ``%``-template per row (about 3x faster than
+``DataFrame.to_csv(float_format=...)``), with a fixed number of decimals per
+column so that the same numbers always give the same bytes.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+HIGHD_TRACKS_COLUMNS: tuple[str, ...] = (
+    "frame", "id", "x", "y", "width", "height", "xVelocity", "yVelocity",
+    "xAcceleration", "yAcceleration", "frontSightDistance", "backSightDistance",
+    "dhw", "thw", "ttc", "precedingXVelocity", "precedingId", "followingId",
+    "leftPrecedingId", "leftAlongsideId", "leftFollowingId", "rightPrecedingId",
+    "rightAlongsideId", "rightFollowingId", "laneId",
+)  # fmt: skip
+HIGHD_TRACKS_META_COLUMNS: tuple[str, ...] = (
+    "id", "width", "height", "initialFrame", "finalFrame", "numFrames", "class",
+    "drivingDirection", "traveledDistance", "minXVelocity", "maxXVelocity",
+    "meanXVelocity", "minDHW", "minTHW", "minTTC", "numLaneChanges",
+)  # fmt: skip
+HIGHD_RECORDING_META_COLUMNS: tuple[str, ...] = (
+    "id", "frameRate", "locationId", "speedLimit", "month", "weekDay", "startTime",
+    "duration", "totalDrivenDistance", "totalDrivenTime", "numVehicles", "numCars",
+    "numTrucks", "upperLaneMarkings", "lowerLaneMarkings",
+)  # fmt: skip
+ROUND_TRACKS_COLUMNS: tuple[str, ...] = (
+    "recordingId", "trackId", "frame", "trackLifetime", "xCenter", "yCenter",
+    "heading", "width", "length", "xVelocity", "yVelocity", "xAcceleration",
+    "yAcceleration", "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
+)  # fmt: skip
+ROUND_TRACKS_META_COLUMNS: tuple[str, ...] = (
+    "recordingId", "trackId", "initialFrame", "finalFrame", "numFrames", "width",
+    "length", "class",
+)  # fmt: skip
+ROUND_RECORDING_META_COLUMNS: tuple[str, ...] = (
+    "recordingId", "locationId", "frameRate", "speedLimit", "weekday", "startTime",
+    "duration", "numTracks", "numVehicles", "numVRUs", "latLocation", "lonLocation",
+    "xUtmOrigin", "yUtmOrigin", "orthoPxToMeter",
+)  # fmt: skip
+
+#: Column -> printf format, highD files (2 decimals as in the real data).
+HIGHD_FORMATS: dict[str, str] = {
+    **{c: "%.2f" for c in HIGHD_TRACKS_COLUMNS + HIGHD_TRACKS_META_COLUMNS},
+    **{c: "%d" for c in (
+        "frame", "id", "initialFrame", "finalFrame", "numFrames", "drivingDirection",
+        "numLaneChanges", "precedingId", "followingId", "leftPrecedingId",
+        "leftAlongsideId", "leftFollowingId", "rightPrecedingId", "rightAlongsideId",
+        "rightFollowingId", "laneId", "frameRate", "locationId", "numVehicles",
+        "numCars", "numTrucks",
+    )},  # fmt: skip
+    **{c: "%.2f" for c in ("speedLimit", "duration", "totalDrivenDistance", "totalDrivenTime")},
+    "class": "%s",
+}
+#: Column -> printf format, rounD files (4 decimals as in the real data).
+ROUND_FORMATS: dict[str, str] = {
+    **{c: "%.4f" for c in ROUND_TRACKS_COLUMNS + ROUND_TRACKS_META_COLUMNS},
+    **{c: "%d" for c in (
+        "recordingId", "trackId", "frame", "trackLifetime", "initialFrame",
+        "finalFrame", "numFrames", "locationId", "frameRate", "numTracks",
+        "numVehicles", "numVRUs",
+    )},  # fmt: skip
+    **{c: "%.4f" for c in ("speedLimit", "duration", "latLocation", "lonLocation", "xUtmOrigin", "yUtmOrigin")},
+    "class": "%s",
+}
+
+
+def _decimals(fmt: str) -> int | None:
+    """Number of decimals of a ``%.Nf`` format, else None."""
+    if fmt.startswith("%.") and fmt.endswith("f"):
+        return int(fmt[2:-1])
+    return None
+
+
+def write_table(
+    path: Path,
+    *,
+    columns: Sequence[str],
+    data: Mapping[str, np.ndarray | Sequence[object]],
+    formats: Mapping[str, str],
+) -> None:
+    """Write ``data`` as CSV with exactly ``columns`` as header, in that order.
+
+    Args:
+        path: output file.
+        columns: header row (a levelX constant from this module).
+        data: column -> 1-D values, all of one length; every header column
+            must be present.
+        formats: column -> printf format (``%.2f``, ``%d``, ``%s``).
+    """
+    missing = [c for c in columns if c not in data]
+    if missing:
+        raise ValueError(f"{path.name}: no data for columns {missing}")
+    lists = []
+    for col in columns:
+        fmt = formats.get(col, "%s")
+        vals = data[col]
+        dec = _decimals(fmt)
+        if dec is not None:
+            # Round first and add 0.0 so that tiny negatives print as 0.00,
+            # not -0.00 (same value, different bytes across platforms' libm).
+            arr = np.round(np.asarray(vals, dtype=np.float64), dec) + 0.0
+            lists.append(arr.tolist())
+        elif fmt == "%d":
+            lists.append(np.asarray(vals, dtype=np.int64).tolist())
+        else:
+            lists.append([str(v) for v in vals])
+    template = ",".join(formats.get(c, "%s") for c in columns)
+    body = "\n".join(map(template.__mod__, zip(*lists)))
+    text = ",".join(columns) + "\n" + (body + "\n" if body else "")
+    path.write_text(text, encoding="ascii", newline="\n")
