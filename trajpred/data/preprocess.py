@@ -46,8 +46,11 @@ def split_of_frames(first: int, last: int, protocol: Protocol) -> tuple[np.ndarr
     """
     n = last - first + 1
     blocks = protocol.split_blocks
-    counts = np.floor(np.asarray(protocol.split_fractions) * blocks).astype(int)
-    counts[0] += blocks - counts.sum()
+    fractions = np.asarray(protocol.split_fractions)
+    counts = np.floor(fractions * blocks).astype(int)
+    # A split with a positive share gets at least one block, so val/test are never silently empty.
+    counts[1:] = np.where((fractions[1:] > 0) & (counts[1:] == 0), 1, counts[1:])
+    counts[0] = blocks - counts[1:].sum()
     labels = np.repeat(np.arange(3, dtype=np.int8), counts)
     labels = np.random.default_rng(protocol.split_seed).permutation(labels)
     block_of_frame = np.minimum(np.arange(n) * blocks // max(n, 1), blocks - 1)
