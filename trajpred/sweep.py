@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="parallel jobs (Hydra joblib launcher); each trains on its own cores")
     parser.add_argument("--paper", action="store_true", help="print the paper's numbers beside ours")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
 
     datasets = [d for d in args.datasets.split(",") if d]
     seeds = [int(s) for s in args.seeds.split(",") if s]

@@ -1,0 +1,90 @@
+"""Registry sweeps: restart runs only missing/failed rows; the whole table2 sweep end to end (slow)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from support.synthetic import write_round_recording
+from trajpred.report.paper import TABLE2_ROWS
+from trajpred.sweep import experiments, sweep_command
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def raw(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("raw_sweep")
+    write_round_recording(path, name="00", seed=0)
+    write_round_recording(path, name="01", seed=1)
+    return path
+
+
+def sweep(out: Path, raw: Path, cache: Path, *extra: str) -> subprocess.CompletedProcess:
+    args = [sys.executable, "-m", "trajpred.sweep", "table2", "--datasets", "round", "--seeds", "0",
+            "--preset", "tiny", "--out", str(out), "--jobs", "1",
+            f"data.raw_dir={raw}", "data.recordings=null", "data.stride=25", f"cache_dir={cache}",
+            "encoder.hidden=16", "data.preprocess_workers=1", *extra]
+    return subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=1200)
+
+
+def test_registry_has_every_table2_row_and_table1_rows_with_configs():
+    assert experiments("table2") == {row: row for row in TABLE2_ROWS}
+    assert {"cv", "ca", "proposed"} <= set(experiments("table1"))
+
+
+def test_sweep_command_is_one_multirun_into_fixed_subdirs(tmp_path):
+    cmd = sweep_command(table="table2", datasets=["a", "b"], seeds=[0, 1], preset="quick", out=tmp_path, jobs=2,
+                        extra=["trainer=gpu"])
+    assert "--multirun" in cmd and "experiment=H1,H2,H3,H4,H5,H6,H7,H8" in cmd and "data=a,b" in cmd
+    assert "seed=0,1" in cmd and "skip_if_done=true" in cmd and "hydra/launcher=joblib" in cmd
+    assert "hydra.sweep.subdir=${data.name}/${row}/seed${seed}" in cmd and cmd[-1] == "trainer=gpu"
+
+
+def test_restart_runs_only_missing_and_failed_rows(raw, tmp_path):
+    out = tmp_path / "t2"
+    stamps = {}
+    for row in TABLE2_ROWS:
+        if row in ("H3", "H5"):
+            continue  # H3 missing
+        d = out / "round" / row / "seed0"
+        d.mkdir(parents=True)
+        status = "failed" if row == "H4" else "ok"
+        record = {"status": status, "error": "boom" if status == "failed" else None, "table": "table2", "row": row,
+                  "label": row, "model": "proposed", "seed": 0, "scored": "all",
+                  "choices": {"data": "round", **TABLE2_ROWS[row]},
+                  "metrics": {"round": {"ADE": 1.0, "FDE": 2.0, "MR": 0.5, "APDE": 0.9, "ANLL": 3.0, "FNLL": 4.0}}}
+        (d / "metrics.json").write_text(json.dumps(record))
+        stamps[row] = (d / "metrics.json").stat().st_mtime_ns
+    proc = sweep(out, raw, tmp_path / "cache")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "5 runs finished, 3 to run" in proc.stdout
+    for row, stamp in stamps.items():
+        path = out / "round" / row / "seed0" / "metrics.json"
+        if row == "H4":
+            assert json.loads(path.read_text())["status"] == "ok"  # the failed row was rerun
+        else:
+            assert path.stat().st_mtime_ns == stamp  # finished rows untouched
+    for row in ("H3", "H5"):
+        assert json.loads((out / "round" / row / "seed0" / "metrics.json").read_text())["status"] == "ok"
+    table = (out / "table2.md").read_text()
+    for row in TABLE2_ROWS:
+        assert f"| {row} |" in table
+    assert (out / "table2.tex").exists() and (out / "table2.csv").exists()
+
+
+@pytest.mark.slow
+def test_whole_table2_sweep_end_to_end(raw, tmp_path):
+    out = tmp_path / "t2"
+    proc = sweep(out, raw, tmp_path / "cache")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "0 runs finished, 8 to run" in proc.stdout
+    records = [json.loads(p.read_text()) for p in out.glob("round/H*/seed0/metrics.json")]
+    assert len(records) == 8 and all(r["status"] == "ok" for r in records)
+    csv = (out / "table2.csv").read_text()
+    assert all(row in csv for row in TABLE2_ROWS)
+    again = sweep(out, raw, tmp_path / "cache")
+    assert "8 runs finished, 0 to run" in again.stdout
