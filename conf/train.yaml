@@ -12,6 +12,8 @@ defaults:
   - preset: quick
 
 seed: 1234
+# torch CPU threads (null = torch's default); 1 is faster on a shared, loaded machine.
+threads: null
 # Resume training from a Lightning checkpoint (path), or null.
 ckpt_path: null
 # Where simulated / preprocessed data is cached (relative to the working directory).
@@ -28,6 +30,7 @@ system:
   lr: 1e-3
   weight_decay: 0.0
   warmup_epochs: 1
+  warmup_loss: mse
   lr_decay: 1.0
   scored: all
   miss_threshold: 2.0

@@ -61,6 +61,8 @@ def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -
 def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
     """Build everything from ``cfg``, train (if the model learns), test; return test metrics."""
     L.seed_everything(cfg.seed, workers=True)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
     datamodule = instantiate(cfg.data)
     datamodule.prepare_data()
     datamodule.setup()

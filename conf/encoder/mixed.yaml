@@ -2,7 +2,7 @@
 # input features, their sum refined by a final block.
 _target_: trajpred.models.encoders.MixedMambaEncoder
 _partial_: true
-hidden: 64
+hidden: 32
 n_layers: 1
 heads: 4
 d_state: 10

@@ -1,7 +1,7 @@
 # Single Mamba: graph attention per step, one Mamba stack, last output -> u0.
 _target_: trajpred.models.encoders.SingleMambaEncoder
 _partial_: true
-hidden: 64
+hidden: 32
 n_layers: 2
 heads: 4
 d_state: 10

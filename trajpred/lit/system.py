@@ -9,20 +9,16 @@ from torch import Tensor, nn
 
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.metrics import NLL_METRICS, paper_metrics
-from trajpred.metrics.functional import gaussian_nll_2d
+from trajpred.models.losses import masked_gaussian_nll, masked_huber, masked_mse
 from trajpred.models.prediction import Prediction
 
-
-def masked_mean(values: Tensor, mask: Tensor) -> Tensor:
-    """Mean of ``values`` where ``mask``; 0 (with a gradient) when nothing is valid."""
-    m = mask.to(values.dtype)
-    return (values * m).sum() / m.sum().clamp(min=1.0)
+WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber}
 
 
 class PredictionSystem(L.LightningModule):
     """Trains and scores one trajectory model on batches of the sample contract.
 
-    Loss: squared position error during ``warmup_epochs`` (MTP-GO's warm-up),
+    Loss: a point loss (MSE or Huber) during ``warmup_epochs`` (MTP-GO's warm-up),
     then the masked Gaussian NLL of the ground-truth positions; a model without
     covariance keeps the squared error. Loss covers every agent with a valid
     future; metrics score ``scored`` agents.
@@ -31,7 +27,8 @@ class PredictionSystem(L.LightningModule):
         model: a ``nn.Module`` mapping a batch to a :class:`Prediction`.
         lr: Adam learning rate.
         weight_decay: Adam weight decay.
-        warmup_epochs: epochs of squared-error loss before the NLL.
+        warmup_epochs: epochs of point loss before the NLL.
+        warmup_loss: that point loss, ``"mse"`` or ``"huber"``.
         lr_decay: multiplicative learning-rate decay per epoch (1 = none).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
@@ -44,6 +41,7 @@ class PredictionSystem(L.LightningModule):
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         warmup_epochs: int = 1,
+        warmup_loss: str = "mse",
         lr_decay: float = 1.0,
         scored: str = "all",
         miss_threshold: float = 2.0,
@@ -51,11 +49,14 @@ class PredictionSystem(L.LightningModule):
         super().__init__()
         if scored not in ("all", "target"):
             raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
+        if warmup_loss not in WARMUP_LOSSES:
+            raise ConfigError(f"system.warmup_loss={warmup_loss!r}: expected one of {', '.join(WARMUP_LOSSES)}")
         if not lr > 0:
             raise ConfigError(f"system.lr={lr}: expected a positive learning rate")
         self.model = model
         self.lr, self.weight_decay, self.lr_decay = lr, weight_decay, lr_decay
         self.warmup_epochs, self.scored = warmup_epochs, scored
+        self.warmup_loss = WARMUP_LOSSES[warmup_loss]
         self.metrics = nn.ModuleDict({s: paper_metrics(miss_threshold) for s in ("val", "test")})
         self._has_cov: dict[str, bool] = {}
         self.test_results: dict[str, float | None] = {}
@@ -68,10 +69,9 @@ class PredictionSystem(L.LightningModule):
         return self.model(batch)
 
     def _loss(self, pred: Prediction, batch) -> Tensor:
-        target, mask = batch.y[..., :2], batch.fut_mask
         if pred.cov is None or self.current_epoch < self.warmup_epochs:
-            return masked_mean(((pred.mean - target) ** 2).sum(-1), mask)
-        return masked_mean(gaussian_nll_2d(pred.mean - target, pred.cov), mask)
+            return self.warmup_loss(pred, batch.y, batch.fut_mask)
+        return masked_gaussian_nll(pred, batch.y, batch.fut_mask)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

@@ -1,0 +1,94 @@
+"""Small synthetic scenes in the sample contract, for the model tests."""
+from __future__ import annotations
+
+import pytest
+import torch
+from torch_geometric.data import Batch
+
+from trajpred.data.sample import make_sample
+
+
+def scene(
+    *,
+    n_nodes: int = 5,
+    obs_len: int = 8,
+    pred_len: int = 6,
+    dt: float = 0.2,
+    late: dict[int, int] | None = None,
+    accel: float = 0.0,
+    generator: torch.Generator | None = None,
+):
+    """One sample: agents in constant-velocity (or constant-acceleration) motion.
+
+    ``late`` maps node -> first observed step (leading steps masked, features 0).
+    """
+    g = generator
+    t = torch.arange(obs_len + pred_len, dtype=torch.float32) * dt
+    p0 = torch.randn(n_nodes, 1, 2, generator=g) * 20.0
+    v = torch.randn(n_nodes, 1, 2, generator=g) * 3.0 + torch.tensor([10.0, 0.0])
+    a = torch.full((n_nodes, 1, 2), accel) * torch.tensor([1.0, 0.3])
+    pos = p0 + v * t[None, :, None] + 0.5 * a * t[None, :, None] ** 2
+    vel = v + a * t[None, :, None]
+    acc = a.expand_as(pos)
+    heading = torch.atan2(vel[..., 1], vel[..., 0])
+    feat = torch.cat([pos, vel, acc, heading[..., None], torch.zeros(n_nodes, obs_len + pred_len, 2)], dim=-1)
+    x = feat[:, :obs_len].clone()
+    obs_mask = torch.ones(n_nodes, obs_len, dtype=torch.bool)
+    for node, first in (late or {}).items():
+        obs_mask[node, :first] = False
+    x[~obs_mask] = 0.0
+    y = torch.cat([pos, vel, acc], dim=-1)[:, obs_len:].clone()
+    fut_mask = torch.ones(n_nodes, pred_len, dtype=torch.bool)
+    static = torch.zeros(n_nodes, 8)
+    static[:, 0] = 1.0
+    static[:, 6] = 1.8
+    static[:, 7] = 4.5
+    return make_sample(
+        x=x,
+        obs_mask=obs_mask,
+        y=y,
+        fut_mask=fut_mask,
+        static=static,
+        origin=torch.zeros(2),
+        flip=torch.ones(2),
+        meta=torch.zeros(3, dtype=torch.long),
+    )
+
+
+@pytest.fixture
+def scene_batch():
+    """Factory: ``scene_batch(n_samples, seed=..., n_nodes=None, **scene_kwargs) -> Batch``.
+
+    Without ``n_nodes`` sample i has 3 + i % 3 nodes; without ``late`` its last
+    node enters late (first observed step 1 + i % (obs_len - 2)).
+    """
+
+    def build(n_samples: int = 3, *, seed: int = 0, n_nodes: int | None = None, **kw) -> Batch:
+        g = torch.Generator().manual_seed(seed)
+        obs_len = kw.get("obs_len", 8)
+        samples = []
+        for i in range(n_samples):
+            n = n_nodes or 3 + i % 3
+            k = dict(kw)
+            if "late" not in kw and n > 2:
+                k["late"] = {n - 1: 1 + i % max(1, obs_len - 2)}
+            samples.append(scene(n_nodes=n, generator=g, **k))
+        return Batch.from_data_list(samples)
+
+    return build
+
+
+@pytest.fixture(name="scene")
+def scene_fixture():
+    """The :func:`scene` builder itself, for tests that edit single samples."""
+    return scene
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """These tensors are tiny: intra-op threads only add overhead, and on a shared
+    2-core machine spinning OpenMP workers slow the tests down by an order of magnitude."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

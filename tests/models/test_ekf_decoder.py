@@ -1,0 +1,78 @@
+import pytest
+import torch
+
+from trajpred.models.control_decoder import GraphControlDecoder, NoGraphControlDecoder
+from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
+from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
+
+
+def test_ekf_uses_f_p_ft():
+    F = torch.tensor([[[1.0, 0.5], [0.0, 1.0]]], dtype=torch.float64)
+    P = torch.tensor([[[2.0, 0.3], [0.3, 1.0]]], dtype=torch.float64)
+    Q = torch.eye(2, dtype=torch.float64)[None] * 0.1
+    torch.testing.assert_close(ekf_predict(P, F, Q), F @ P @ F.mT + Q)
+    assert (ekf_predict(P, F, Q) - (F.mT @ P @ F + Q)).abs().amax() > 0.1  # not the paper's typo
+    P0 = initial_covariance(3, p0=1e-5, dtype=torch.float64)
+    torch.testing.assert_close(P0, 1e-5 * torch.eye(4, dtype=torch.float64).expand(3, 4, 4))
+    assert position_covariance(P0).shape == (3, 2, 2)
+
+
+@pytest.mark.parametrize("dyn_cls", [LinearSSMDynamics, KoopmanDynamics])
+@pytest.mark.parametrize("dec_cls", [GraphControlDecoder, NoGraphControlDecoder])
+def test_covariance_stays_spd_over_25_steps(dyn_cls, dec_cls):
+    torch.manual_seed(0)
+    n, d_u = 7, 6
+    dec = dec_cls(control_dim=d_u, hidden=8, **({"heads": 2} if dec_cls is GraphControlDecoder else {}))
+    dyn = dyn_cls(control_dim=d_u)
+    with torch.no_grad():  # random, non-trivial dynamics
+        for p in dyn.parameters():
+            p.add_(torch.randn_like(p) * 0.3)
+    s = torch.randn(n, 4) * torch.tensor([20.0, 3.0, 10.0, 1.0])
+    s_ref = s.clone()
+    u = torch.randn(n, d_u) * 3.0
+    edges = torch.tensor([[0, 1, 1, 2, 3, 4], [1, 0, 2, 1, 4, 3]])
+    P = initial_covariance(n)
+    for _ in range(25):
+        Q = dec.process_noise(u)
+        assert torch.equal(Q, Q.mT)
+        assert torch.linalg.eigvalsh(Q).min() >= dec.q_floor * 0.999
+        s_next, F = dyn.step_and_jacobian(s, u, 0.2)
+        P = ekf_predict(P, F, Q)
+        assert torch.equal(P, P.mT)  # exactly symmetric
+        assert torch.linalg.eigvalsh(P.double()).min() > 0
+        assert torch.linalg.cholesky_ex(position_covariance(P)).info.eq(0).all()
+        u = dec(s, u, s_ref=s_ref, edge_index=edges)
+        assert u.shape == (n, d_u) and torch.isfinite(u).all()
+        s = s_next
+
+
+def test_decoder_init_and_matrices():
+    torch.manual_seed(0)
+    dec = NoGraphControlDecoder(control_dim=5, hidden=8, noise_init_std=0.1)
+    m = dec.matrices()
+    torch.testing.assert_close(m["A3"].detach(), torch.eye(5))
+    assert m["B3"].shape == (5, 8) and m["B3"].abs().max() < 0.5
+    Q = dec.process_noise(torch.zeros(2, 5))
+    torch.testing.assert_close(Q, (0.01 + dec.q_floor) * torch.eye(4).expand(2, 4, 4), rtol=1e-5, atol=1e-7)
+    assert GraphControlDecoder(control_dim=5, hidden=8, heads=2).matrices()["B3"].shape == (5, 16)
+
+
+def test_graph_decoder_uses_only_given_edges():
+    """Agents of separate graph components do not influence each other; the nograph decoder is per agent."""
+    torch.manual_seed(0)
+    dec = GraphControlDecoder(control_dim=4, hidden=8, heads=2).double()
+    s = torch.randn(5, 4, dtype=torch.float64) * 5
+    u = torch.randn(5, 4, dtype=torch.float64)
+    edges = torch.tensor([[0, 1, 3, 4], [1, 0, 4, 3]])  # {0, 1, 2 alone} and {3, 4}
+    out = dec(s, u, s_ref=s, edge_index=edges)
+    s2 = s.clone()
+    s2[3:] += 7.0
+    out2 = dec(s2, u, s_ref=s, edge_index=edges)
+    torch.testing.assert_close(out2[:3], out[:3], rtol=0, atol=0)
+    assert (out2[3:] - out[3:]).abs().amax() > 1e-8
+    # the neighbour matters through the edge
+    s3 = s.clone()
+    s3[1] += 3.0
+    assert (dec(s3, u, s_ref=s, edge_index=edges)[0] - out[0]).abs().amax() > 1e-8
+    nog = NoGraphControlDecoder(control_dim=4, hidden=8).double()
+    torch.testing.assert_close(nog(s3, u, s_ref=s, edge_index=edges)[0], nog(s, u, s_ref=s, edge_index=edges)[0])

@@ -1,0 +1,96 @@
+import pytest
+import torch
+from torch_geometric.data import Batch
+
+from trajpred.data.sample import make_sample
+from trajpred.errors import ConfigError
+from trajpred.models.graph_encoder import GraphEncoder, NodeFeatureScaler
+
+
+def _fields(b):
+    return dict(
+        x=b.x, obs_mask=b.obs_mask, static=b.static, edge_index=b.edge_index, edge_time=b.edge_time, edge_attr=b.edge_attr
+    )
+
+
+def _drop_node(sample, node):
+    keep = torch.arange(sample.num_nodes) != node
+    return make_sample(
+        x=sample.x[keep], obs_mask=sample.obs_mask[keep], y=sample.y[keep], fut_mask=sample.fut_mask[keep],
+        static=sample.static[keep], origin=sample.origin, flip=sample.flip, meta=sample.meta,
+    )
+
+
+@pytest.fixture
+def encoder():
+    torch.manual_seed(0)
+    return GraphEncoder(in_features=9, static_features=8, out_features=16, heads=2).double()
+
+
+def test_scaler_zeroes_masked_steps_and_encodes_heading():
+    scaler = NodeFeatureScaler(in_features=9, static_features=8)
+    x = torch.zeros(2, 3, 9)
+    x[:, :, 6] = torch.pi / 2
+    mask = torch.tensor([[True, True, True], [False, True, True]])
+    f = scaler(x, mask, torch.ones(2, 8))
+    assert f.shape == (2, 3, 18)
+    assert f[1, 0].abs().max() == 0  # cos(heading) etc. must not leak into a masked step
+    torch.testing.assert_close(f[0, 0, 6:8], torch.tensor([0.0, 1.0]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(f[0, 0, -2:], torch.tensor([0.2, 0.2]))  # width, length / 5 m
+    x[0, 0, :6] = torch.tensor([100.0, -25.0, 30.0, 1.0, 3.0, -1.5])
+    x[0, 0, 7:] = torch.tensor([60.0, -3.0])  # rounD-like context (rho, theta)
+    f = scaler(x, mask, torch.ones(2, 8))
+    torch.testing.assert_close(f[0, 0, :6], torch.tensor([2.0, -0.5, 3.0, 0.1, 1.0, -0.5]))
+    torch.testing.assert_close(f[0, 0, 8:10], torch.asinh(torch.tensor([60.0, -3.0])))
+    with pytest.raises(ConfigError):
+        NodeFeatureScaler(in_features=7)
+
+
+def test_flattened_call_equals_per_step_calls(scene_batch, encoder):
+    b = scene_batch(3, seed=1, obs_len=6)
+    out = encoder(**_fields(b))
+    n = b.num_nodes
+    feats = encoder.scaler(b.x.double(), b.obs_mask, b.static.double())
+    for t in range(b.x.shape[1]):
+        sel = b.edge_time == t
+        w = torch.exp(-((b.edge_attr[sel].double() / encoder.bandwidth) ** 2))
+        h = torch.nn.functional.silu(encoder.conv(feats[:, t], b.edge_index[:, sel], w))
+        h = h * b.obs_mask[:, t, None]
+        torch.testing.assert_close(out[:, t], h)
+    assert out.shape == (n, 6, 16)
+
+
+def test_absent_agent_sends_and_receives_no_attention(scene, encoder):
+    g = torch.Generator().manual_seed(3)
+    late_node, first = 3, 4
+    sample = scene(n_nodes=5, obs_len=8, late={late_node: first}, generator=g)
+    b = Batch.from_data_list([sample])
+    out = encoder(**_fields(b))
+    assert out[late_node, :first].abs().max() == 0
+
+    # Perturbing the absent agent's (masked) features changes nothing.
+    x2 = b.x.clone()
+    x2[late_node, :first] = 123.0
+    torch.testing.assert_close(encoder(**{**_fields(b), "x": x2}), out, rtol=0, atol=0)
+
+    # While it is absent, the others' outputs equal those of the scene without it.
+    without = Batch.from_data_list([_drop_node(sample, late_node)])
+    out_without = encoder(**_fields(without))
+    others = [i for i in range(5) if i != late_node]
+    torch.testing.assert_close(out[others, :first], out_without[:, :first], rtol=1e-12, atol=1e-12)
+    # ...and once present it does take part in the attention.
+    assert (out[others, first:] - out_without[:, first:]).abs().amax() > 1e-6
+
+
+def test_scenes_in_a_batch_do_not_interact(scene, encoder):
+    g = torch.Generator().manual_seed(4)
+    s1 = scene(n_nodes=4, obs_len=6, late={2: 3}, generator=g)
+    s2 = scene(n_nodes=3, obs_len=6, generator=g)
+    both = encoder(**_fields(Batch.from_data_list([s1, s2])))
+    alone = encoder(**_fields(Batch.from_data_list([s1])))
+    torch.testing.assert_close(both[:4], alone, rtol=1e-12, atol=1e-12)
+
+
+def test_hidden_must_divide_heads():
+    with pytest.raises(ConfigError):
+        GraphEncoder(in_features=9, out_features=10, heads=4)

@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from trajpred.models.mamba import MambaBlock, MambaStack, selective_scan, selective_scan_reference
+
+
+def _random_scan_inputs(b=3, d=5, L=7, n=4, dtype=torch.float64, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    u = torch.randn(b, d, L, generator=g, dtype=dtype)
+    delta = F.softplus(torch.randn(b, d, L, generator=g, dtype=dtype))
+    A = -torch.rand(d, n, generator=g, dtype=dtype) * 3.0 - 0.1
+    B = torch.randn(b, n, L, generator=g, dtype=dtype)
+    C = torch.randn(b, n, L, generator=g, dtype=dtype)
+    D = torch.randn(d, generator=g, dtype=dtype)
+    return u, delta, A, B, C, D
+
+
+def _naive(u, delta, A, B, C, D):
+    """Element-by-element float64 recurrence, written independently of the module."""
+    u, delta, A, B, C, D = (t.detach().double().numpy() for t in (u, delta, A, B, C, D))
+    b, d, L = u.shape
+    n = A.shape[1]
+    y = np.zeros((b, d, L))
+    for i in range(b):
+        for c in range(d):
+            h = np.zeros(n)
+            for t in range(L):
+                for k in range(n):
+                    h[k] = np.exp(delta[i, c, t] * A[c, k]) * h[k] + delta[i, c, t] * B[i, k, t] * u[i, c, t]
+                y[i, c, t] = sum(C[i, k, t] * h[k] for k in range(n)) + D[c] * u[i, c, t]
+    return torch.from_numpy(y)
+
+
+@pytest.mark.parametrize("fn", [selective_scan, selective_scan_reference])
+def test_scan_equals_naive_float64_recurrence(fn):
+    args = _random_scan_inputs()
+    torch.testing.assert_close(fn(*args), _naive(*args), rtol=1e-12, atol=1e-12)
+
+
+def test_scan_float32_close_to_float64():
+    args = _random_scan_inputs(dtype=torch.float64, seed=1)
+    y32 = selective_scan(*(a.float() for a in args))
+    torch.testing.assert_close(y32.double(), _naive(*args), rtol=1e-4, atol=1e-4)
+
+
+def test_scan_manual_backward_matches_autograd_of_reference():
+    args = [a.requires_grad_() for a in _random_scan_inputs(seed=2)]
+    assert torch.autograd.gradcheck(selective_scan, args)
+    w = torch.randn(3, 5, 7, dtype=torch.float64)
+    g_fast = torch.autograd.grad((selective_scan(*args) * w).sum(), args)
+    g_ref = torch.autograd.grad((selective_scan_reference(*args) * w).sum(), args)
+    for a, b in zip(g_fast, g_ref):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-10)
+    # without the D skip
+    assert torch.autograd.gradcheck(lambda *a: selective_scan(*a, None), args[:5])
+
+
+def test_causal_conv_equals_conv1d():
+    torch.manual_seed(0)
+    block = MambaBlock(d_model=8).double()
+    xi = torch.randn(2, 9, block.d_inner, dtype=torch.float64)
+    ref = block.conv1d(xi.transpose(1, 2))[..., :9].transpose(1, 2)
+    torch.testing.assert_close(block._causal_conv(xi), ref)
+
+
+def test_block_init_and_causality():
+    torch.manual_seed(0)
+    block = MambaBlock(d_model=8, d_state=10, d_conv=4, expand=4).double()
+    assert block.d_inner == 32 and block.dt_rank == 1
+    # S4D-real: A_n = -(n + 1) in every channel
+    torch.testing.assert_close(block.A, -torch.arange(1, 11, dtype=torch.float64).expand(32, 10))
+    x = torch.randn(2, 9, 8, dtype=torch.float64)
+    y = block(x)
+    x2 = x.clone()
+    x2[:, 5] += torch.randn(2, 8, dtype=torch.float64)
+    y2 = block(x2)
+    torch.testing.assert_close(y[:, :5], y2[:, :5], rtol=0, atol=0)  # the past does not see the future
+    assert (y[:, 5:] - y2[:, 5:]).abs().amax() > 1e-6
+
+
+def test_leading_masked_steps_equal_trimmed_sequence():
+    """A late-entering agent: zeros + mask at the leading steps give the outputs of the trimmed sequence."""
+    torch.manual_seed(0)
+    stack = MambaStack(d_model=8, n_layers=2).double()
+    L, first = 10, 4
+    x = torch.randn(1, L, 8, dtype=torch.float64)
+    mask = torch.ones(1, L, dtype=torch.bool)
+    mask[:, :first] = False
+    x_masked = x.clone()
+    x_masked[:, :first] = 0.0
+    out = stack(x_masked, mask)
+    assert out[:, :first].abs().amax() == 0
+    trimmed = stack(x[:, first:], mask[:, first:])
+    torch.testing.assert_close(out[:, first:], trimmed, rtol=1e-12, atol=1e-12)
+    # garbage at masked steps is ignored as well
+    x_garbage = x.clone()
+    x_garbage[:, :first] = 1e3
+    torch.testing.assert_close(stack(x_garbage, mask)[:, first:], trimmed, rtol=1e-12, atol=1e-12)

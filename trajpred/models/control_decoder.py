@@ -1,0 +1,226 @@
+"""Control evolution (paper eq. 14, Fig. 3) and process noise for the EKF.
+
+``u_{t+1} = A3 u_t + B3 g(s_t, u_t)`` with learned constant ``A3`` [d_u, d_u]
+(initialised to the identity: controls persist unless ``g`` changes them — the
+paper's "control variables should exhibit minimal variation") and ``B3``
+(small random init, so the rollout starts near constant control).
+
+* :class:`GraphControlDecoder`: ``g = [GNN(s_t) || MLP(s_t)] * MLP(u_t)``; the
+  GNN runs on the LAST OBSERVED graph (future graphs are unknown at prediction
+  time, and using the true future presence would leak ground truth), with node
+  and edge features computed from the current *estimated* states.
+* :class:`NoGraphControlDecoder`: ``g = MLP(s_t) * MLP(u_t)``.
+
+Both also map ``u_t`` to the process noise ``Q_t = L L^T + q_floor I`` [A, 4, 4]
+(``L`` lower triangular with softplus diagonal), positive definite by
+construction.
+
+State features (why relative): the sample frame's origin is arbitrary (highD:
+the target's first position), so the per-agent MLP sees the displacement since
+the last observation ``(p_t - p_ref) / pos_scale`` and the velocity
+``v_t / vel_scale``; the GNN's edges carry the neighbour's relative position
+and velocity and the distance weight ``exp(-(d/bw)^2)``.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch_geometric.nn import GATv2Conv
+
+from trajpred.errors import ConfigError
+
+STATE_DIM = 4
+
+
+def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(d_in, hidden), nn.SiLU(), nn.Linear(hidden, d_out))
+
+
+class _ControlDecoder(nn.Module):
+    """A3, B3, process noise and state scaling shared by both decoders."""
+
+    def __init__(
+        self,
+        *,
+        control_dim: int,
+        g_dim: int,
+        pos_scale: float,
+        vel_scale: float,
+        b3_init_scale: float,
+        noise_init_std: float,
+        q_floor: float,
+    ) -> None:
+        super().__init__()
+        if q_floor <= 0 or noise_init_std <= 0:
+            raise ConfigError(f"decoder: q_floor ({q_floor}) and noise_init_std ({noise_init_std}) must be > 0")
+        self.control_dim = control_dim
+        self.pos_scale = float(pos_scale)
+        self.vel_scale = float(vel_scale)
+        self.q_floor = float(q_floor)
+        self.A3 = nn.Parameter(torch.eye(control_dim))
+        self.B3 = nn.Parameter(torch.randn(control_dim, g_dim) * (b3_init_scale / math.sqrt(g_dim)))
+        # Process noise head: u -> the 10 entries of a lower-triangular 4x4 L.
+        rows, cols = torch.tril_indices(STATE_DIM, STATE_DIM)
+        self.register_buffer("_tril_rows", rows, persistent=False)
+        self.register_buffer("_tril_cols", cols, persistent=False)
+        self.register_buffer("_is_diag", rows == cols, persistent=False)
+        self.noise = nn.Linear(control_dim, rows.numel())
+        with torch.no_grad():
+            # start near L = noise_init_std * I: small weights, softplus^-1 bias on the diagonal
+            self.noise.weight.mul_(0.01)
+            self.noise.bias.zero_()
+            s = torch.tensor(noise_init_std)
+            self.noise.bias[rows == cols] = s + torch.log(-torch.expm1(-s))
+
+    def state_features(self, s: Tensor, s_ref: Tensor) -> Tensor:
+        """``[(p - p_ref)/pos_scale, v/vel_scale]``. Shapes: s, s_ref [A, 4] -> [A, 4]."""
+        return torch.cat([(s[:, :2] - s_ref[:, :2]) / self.pos_scale, s[:, 2:] / self.vel_scale], dim=-1)
+
+    def process_noise(self, u: Tensor) -> Tensor:
+        """Process noise ``Q_t = L L^T + q_floor I`` from the control. Shapes: u [A, d_u] -> [A, 4, 4]."""
+        raw = self.noise(u)
+        vals = torch.where(self._is_diag, F.softplus(raw), raw)
+        L = raw.new_zeros(u.shape[0], STATE_DIM, STATE_DIM)
+        L[:, self._tril_rows, self._tril_cols] = vals
+        eye = torch.eye(STATE_DIM, dtype=u.dtype, device=u.device)
+        return L @ L.transpose(-1, -2) + self.q_floor * eye
+
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+        """One control step, eq. 14.
+
+        Args:
+            s: current estimated states ``(px, py, vx, vy)`` [A, 4].
+            u: current controls [A, d_u].
+            s_ref: states at the last observed step [A, 4] (reference for the
+                displacement features).
+            edge_index: the last observed graph [2, E] (ignored without GNN).
+
+        Returns:
+            ``u_{t+1}`` [A, d_u].
+        """
+        return u @ self.A3.T + self.g(s, u, s_ref, edge_index) @ self.B3.T
+
+    def matrices(self) -> dict[str, Tensor]:
+        """The learned constant matrices of eq. 14 (for interpretability export)."""
+        return {"A3": self.A3, "B3": self.B3}
+
+
+class NoGraphControlDecoder(_ControlDecoder):
+    """Control evolution without graph information: ``g = MLP(s_t) * MLP(u_t)`` (eq. 14).
+
+    Args:
+        control_dim: ``d_u``.
+        hidden: width of the MLPs and of ``g``.
+        pos_scale: divisor of the displacement since the last observation (m).
+        vel_scale: divisor of the velocity (m/s).
+        b3_init_scale: std of ``B3``'s init times ``sqrt(g_dim)``.
+        noise_init_std: initial per-step process-noise std (diagonal of ``L``).
+        q_floor: added to ``Q``'s diagonal (m^2, (m/s)^2): keeps ``Q`` well
+            conditioned, hence ``P`` SPD.
+
+    Shapes:
+        s: [A, 4]; u: [A, d_u]; returns u_next [A, d_u]; process_noise -> [A, 4, 4].
+    """
+
+    def __init__(
+        self,
+        *,
+        control_dim: int,
+        hidden: int = 32,
+        pos_scale: float = 50.0,
+        vel_scale: float = 10.0,
+        b3_init_scale: float = 0.1,
+        noise_init_std: float = 0.1,
+        q_floor: float = 1e-4,
+    ) -> None:
+        super().__init__(
+            control_dim=control_dim,
+            g_dim=hidden,
+            pos_scale=pos_scale,
+            vel_scale=vel_scale,
+            b3_init_scale=b3_init_scale,
+            noise_init_std=noise_init_std,
+            q_floor=q_floor,
+        )
+        self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
+        self.mlp_u = _mlp(control_dim, hidden, hidden)
+
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+        return self.mlp_s(self.state_features(s, s_ref)) * self.mlp_u(u)
+
+
+class GraphControlDecoder(_ControlDecoder):
+    """Control evolution with graph information: ``g = [GNN(s_t) || MLP(s_t)] * MLP(u_t)`` (eq. 14).
+
+    The GNN is a GATv2 layer over the last observed graph plus explicit self
+    loops, applied to the current estimated states. Node features: see
+    :meth:`state_features`; edge features (source j -> target i):
+    ``((p_j - p_i)/pos_scale, (v_j - v_i)/vel_scale, exp(-(|p_j - p_i|/bw)^2))``
+    from the estimated states (self loop: ``(0, 0, 0, 0, 1)``), ``bw``
+    learnable, initially ``edge_bandwidth``.
+
+    Args:
+        control_dim: ``d_u``.
+        hidden: width of the MLPs and of the GNN output; ``g`` has ``2*hidden``.
+        heads: GATv2 heads (``hidden`` must be divisible by it).
+        edge_bandwidth: initial bandwidth of the distance weight (m).
+        pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor: as in
+            :class:`NoGraphControlDecoder`.
+
+    Shapes:
+        s: [A, 4]; u: [A, d_u]; edge_index: [2, E]; returns u_next [A, d_u].
+    """
+
+    def __init__(
+        self,
+        *,
+        control_dim: int,
+        hidden: int = 32,
+        heads: int = 4,
+        edge_bandwidth: float = 20.0,
+        pos_scale: float = 50.0,
+        vel_scale: float = 10.0,
+        b3_init_scale: float = 0.1,
+        noise_init_std: float = 0.1,
+        q_floor: float = 1e-4,
+    ) -> None:
+        if hidden % heads:
+            raise ConfigError(f"decoder: hidden={hidden} must be divisible by heads={heads}")
+        super().__init__(
+            control_dim=control_dim,
+            g_dim=2 * hidden,
+            pos_scale=pos_scale,
+            vel_scale=vel_scale,
+            b3_init_scale=b3_init_scale,
+            noise_init_std=noise_init_std,
+            q_floor=q_floor,
+        )
+        bw = torch.tensor(float(edge_bandwidth))
+        self.raw_bandwidth = nn.Parameter(bw + torch.log(-torch.expm1(-bw)))
+        # Self loops are added explicitly with their exact edge feature.
+        self.gnn = GATv2Conv(STATE_DIM, hidden // heads, heads=heads, edge_dim=5, add_self_loops=False, residual=True)
+        self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
+        self.mlp_u = _mlp(control_dim, hidden, 2 * hidden)
+
+    @property
+    def bandwidth(self) -> Tensor:
+        return F.softplus(self.raw_bandwidth)
+
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+        n = s.shape[0]
+        loops = torch.arange(n, device=s.device).expand(2, n)
+        ei = torch.cat([edge_index, loops], dim=1)
+        src, dst = ei
+        dp = s[src, :2] - s[dst, :2]
+        dv = s[src, 2:] - s[dst, 2:]
+        w = torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
+        edge_feat = torch.cat([dp / self.pos_scale, dv / self.vel_scale, w], dim=-1)
+        feat = self.state_features(s, s_ref)
+        h_graph = F.silu(self.gnn(feat, ei, edge_feat))
+        return torch.cat([h_graph, self.mlp_s(feat)], dim=-1) * self.mlp_u(u)

@@ -1,0 +1,168 @@
+"""Agent dynamics: Euler step of the state ``s = (px, py, vx, vy)`` under control ``u``.
+
+* :class:`LinearSSMDynamics` (paper eq. 3, "ssm"):
+  ``s_{t+1} = s_t + (A s_t + B u_t) dt``; Jacobian ``I + A dt``.
+* :class:`KoopmanDynamics` (paper eq. 6-7, "koopman"):
+  ``s_{t+1} = s_t + (C A1 phi(s_t) + C B1 u_t) dt``, ``phi(s) = [s || MLP(s)]``,
+  ``C = [I_4 0]``; Jacobian by ``torch.func.jacrev`` + ``vmap``.
+
+Both initialise the free response to the double integrator ``A = [[0, I], [0,
+0]]`` (positions integrate velocities) and ``B`` so that the control drives
+mostly the acceleration rows: with ``u = 0`` the prediction starts as constant
+velocity, the classic strong baseline.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor, nn
+from torch.func import jacrev, vmap
+
+STATE_DIM = 4
+
+
+def double_integrator() -> Tensor:
+    """``[[0, I], [0, 0]]`` [4, 4]: d/dt (p, v) = (v, 0)."""
+    a = torch.zeros(STATE_DIM, STATE_DIM)
+    a[0, 2] = a[1, 3] = 1.0
+    return a
+
+
+def _control_matrix_init(rows: int, control_dim: int, b_init_scale: float) -> Tensor:
+    """Random ``B`` [rows, d_u]: acceleration rows (2, 3) at ``b_init_scale/sqrt(d_u)``,
+    position rows 10x smaller, any further (lifted) rows 0."""
+    b = torch.zeros(rows, control_dim)
+    std = b_init_scale / math.sqrt(control_dim)
+    b[2:4] = torch.randn(2, control_dim) * std
+    b[0:2] = torch.randn(2, control_dim) * (0.1 * std)
+    return b
+
+
+class LinearSSMDynamics(nn.Module):
+    r"""Linear state-space dynamics, Euler-discretised (paper eq. 3).
+
+    .. math::
+        s_{t+1} = s_t + (A s_t + B u_t)\,\Delta t, \qquad F_t = I + A\,\Delta t
+
+    Args:
+        control_dim: ``d_u``.
+        b_init_scale: scale of ``B``'s random init (acceleration rows; position
+            rows 10x smaller).
+
+    Shapes:
+        s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
+    """
+
+    def __init__(self, *, control_dim: int, b_init_scale: float = 0.5) -> None:
+        super().__init__()
+        self.control_dim = control_dim
+        self.A = nn.Parameter(double_integrator())
+        self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale))
+
+    def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
+        """One Euler step ``psi(s, u)``."""
+        return s + (s @ self.A.T + u @ self.B.T) * dt
+
+    def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
+        """``d psi / d s = I + A dt`` (analytic), broadcast to [A, 4, 4]."""
+        eye = torch.eye(STATE_DIM, dtype=s.dtype, device=s.device)
+        return (eye + self.A * dt).expand(s.shape[0], STATE_DIM, STATE_DIM)
+
+    def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+        return self.step(s, u, dt), self.jacobian(s, u, dt)
+
+    def matrices(self) -> dict[str, Tensor]:
+        """Learned ``A`` [4, 4] and ``B`` [4, d_u] (for interpretability export)."""
+        return {"A": self.A, "B": self.B}
+
+
+class KoopmanDynamics(nn.Module):
+    r"""Deep Koopman dynamics with control, Euler-discretised (paper eq. 6-7).
+
+    .. math::
+        \varphi(s) = [s \,\|\, \mathrm{MLP}(s)], \qquad
+        s_{t+1} = s_t + (C A_1 \varphi(s_t) + C B_1 u_t)\,\Delta t
+
+    ``C`` keeps the first 4 coordinates, so only the first 4 rows of ``A1`` and
+    ``B1`` drive the prediction; the lifted rows are kept (full square ``A1``
+    as in eq. 6) for export and for an optional Koopman-consistency loss.
+    ``A1[:4, :4]`` starts as the double integrator and the observables'
+    coupling ``A1[:4, 4:]`` near 0, so the model starts as the linear SSM.
+
+    Args:
+        control_dim: ``d_u``.
+        n_observables: learned observables (``phi`` has ``4 + n_observables``).
+        hidden: MLP width.
+        position_invariant: the MLP sees only the velocity. The sample frame's
+            origin is arbitrary (highD: the target's first position), so
+            observables of the absolute position would not generalise; set
+            ``False`` for ``MLP(s)`` of the full (scaled) state.
+        pos_scale, vel_scale: input divisors of the MLP (m, m/s).
+        b_init_scale: as in :class:`LinearSSMDynamics`.
+        coupling_init_std: std of ``A1[:4, 4:]``'s init.
+
+    Shapes:
+        s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
+    """
+
+    def __init__(
+        self,
+        *,
+        control_dim: int,
+        n_observables: int = 16,
+        hidden: int = 32,
+        position_invariant: bool = True,
+        pos_scale: float = 50.0,
+        vel_scale: float = 10.0,
+        b_init_scale: float = 0.5,
+        coupling_init_std: float = 0.01,
+    ) -> None:
+        super().__init__()
+        self.control_dim = control_dim
+        self.n_observables = n_observables
+        self.position_invariant = position_invariant
+        self.register_buffer(
+            "in_scale", torch.tensor([pos_scale, pos_scale, vel_scale, vel_scale]), persistent=False
+        )
+        d_in = 2 if position_invariant else STATE_DIM
+        self.mlp = nn.Sequential(nn.Linear(d_in, hidden), nn.Tanh(), nn.Linear(hidden, n_observables))
+        n_lift = STATE_DIM + n_observables
+        a1 = torch.zeros(n_lift, n_lift)
+        a1[:STATE_DIM, :STATE_DIM] = double_integrator()
+        a1[:STATE_DIM, STATE_DIM:] = torch.randn(STATE_DIM, n_observables) * coupling_init_std
+        self.A1 = nn.Parameter(a1)
+        self.B1 = nn.Parameter(_control_matrix_init(n_lift, control_dim, b_init_scale))
+        c = torch.zeros(STATE_DIM, n_lift)
+        c[:, :STATE_DIM] = torch.eye(STATE_DIM)
+        self.register_buffer("C", c, persistent=False)
+
+    def observables(self, s: Tensor) -> Tensor:
+        """``phi(s) = [s || MLP(s)]``. Shapes: s [..., 4] -> [..., 4 + n_observables]."""
+        z = s / self.in_scale
+        if self.position_invariant:
+            z = z[..., 2:]
+        return torch.cat([s, self.mlp(z)], dim=-1)
+
+    def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
+        """One Euler step ``psi(s, u)``. Works on [A, 4] and on single states [4]."""
+        phi = self.observables(s)
+        return s + (phi @ (self.C @ self.A1).T + u @ (self.C @ self.B1).T) * dt
+
+    def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+        """``psi(s, u)`` and ``d psi / d s`` [A, 4, 4] in one reverse-mode pass per agent."""
+
+        def f(s1: Tensor, u1: Tensor) -> tuple[Tensor, Tensor]:
+            out = self.step(s1, u1, dt)
+            return out, out
+
+        jac, s_next = vmap(jacrev(f, argnums=0, has_aux=True))(s, u)
+        return s_next, jac
+
+    def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
+        """``d psi / d s`` [A, 4, 4] by ``vmap(jacrev)`` (differentiable w.r.t. the parameters)."""
+        return self.step_and_jacobian(s, u, dt)[1]
+
+    def matrices(self) -> dict[str, Tensor]:
+        """Learned ``A1``, ``B1`` and the fixed truncation ``C`` (for interpretability export)."""
+        return {"A1": self.A1, "B1": self.B1, "C": self.C}

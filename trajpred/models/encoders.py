@@ -1,0 +1,188 @@
+"""Graph + Mamba encoders: observed history -> initial control ``u_0``.
+
+Paper §"Graph mixed Mamba encoder" (eq. 9-13, Fig. 2). Both encoders first
+run the per-step :class:`~trajpred.models.graph_encoder.GraphEncoder`, then a
+Mamba model over each agent's sequence of graph features, and map the output at
+the last observed step (where every agent is present) to ``u_0``.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from torch import Tensor, nn
+
+from trajpred.models.graph_encoder import GraphEncoder
+from trajpred.models.mamba import MambaStack
+
+
+class _GraphMambaEncoder(nn.Module):
+    """Shared parts: graph encoder, output head, forward over the batch fields."""
+
+    def __init__(
+        self,
+        *,
+        in_features: int,
+        out_features: int,
+        hidden: int,
+        static_features: int,
+        heads: int,
+        feature_scale: Sequence[float] | None,
+        edge_bandwidth: float,
+        dropout: float,
+    ) -> None:
+        super().__init__()
+        self.graph = GraphEncoder(
+            in_features=in_features,
+            static_features=static_features,
+            out_features=hidden,
+            heads=heads,
+            feature_scale=feature_scale,
+            edge_bandwidth=edge_bandwidth,
+            dropout=dropout,
+        )
+        self.head = nn.Linear(hidden, out_features)
+        self.out_features = out_features
+
+    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def forward(
+        self,
+        *,
+        x: Tensor,
+        obs_mask: Tensor,
+        static: Tensor,
+        edge_index: Tensor,
+        edge_time: Tensor,
+        edge_attr: Tensor,
+    ) -> Tensor:
+        h = self.graph(
+            x=x, obs_mask=obs_mask, static=static, edge_index=edge_index, edge_time=edge_time, edge_attr=edge_attr
+        )
+        out = self.sequence(h, obs_mask)
+        # The last observed step is present for every agent (sample contract).
+        return self.head(out[:, -1])
+
+
+class SingleMambaEncoder(_GraphMambaEncoder):
+    """Graph encoder -> Mamba stack -> last step -> linear -> ``u_0`` (paper: "single Mamba").
+
+    Args:
+        in_features: node features per observed step (9).
+        out_features: control dimension ``d_u``.
+        hidden: width of the graph features and of the Mamba model.
+        static_features: static features per agent (8).
+        n_layers: Mamba blocks in the stack (pre-norm residual).
+        heads: GATv2 heads (``hidden`` must be divisible by it).
+        d_state, d_conv, expand: Mamba sizes (paper: 10, 4, 4).
+        dt_rank: rank of Mamba's Δ projection (``None``: ``ceil(hidden/16)``).
+        feature_scale: per-feature input divisors (see ``graph_encoder``).
+        edge_bandwidth: initial distance bandwidth of the edge weight (m).
+        dropout: attention dropout of the graph encoder.
+
+    Shapes:
+        x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
+        edge_index: [2, E]; edge_time: [E]; edge_attr: [E, 1].
+        returns: u_0 [A, out_features].
+    """
+
+    def __init__(
+        self,
+        *,
+        in_features: int,
+        out_features: int,
+        hidden: int = 32,
+        static_features: int = 8,
+        n_layers: int = 2,
+        heads: int = 4,
+        d_state: int = 10,
+        d_conv: int = 4,
+        expand: int = 4,
+        dt_rank: int | None = None,
+        feature_scale: Sequence[float] | None = None,
+        edge_bandwidth: float = 20.0,
+        dropout: float = 0.0,
+    ) -> None:
+        super().__init__(
+            in_features=in_features,
+            out_features=out_features,
+            hidden=hidden,
+            static_features=static_features,
+            heads=heads,
+            feature_scale=feature_scale,
+            edge_bandwidth=edge_bandwidth,
+            dropout=dropout,
+        )
+        self.mamba = MambaStack(
+            d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
+        )
+
+    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:
+        """Mamba over the graph-feature sequences. Shapes: h [A, T, hidden]; mask [A, T]."""
+        return self.mamba(h, mask)
+
+
+class MixedMambaEncoder(_GraphMambaEncoder):
+    r"""Mixed Mamba encoder (paper Fig. 2).
+
+    With graph features ``h`` [A, T, hidden]:
+
+    .. math::
+        f = M_{fwd}(h), \quad r = \mathrm{flip}(M_{rev}(\mathrm{flip}(h))), \quad
+        o = M_{out}(f + r \odot h), \quad u_0 = W\, o_{T-1} + b
+
+    ``flip`` reverses time (mask flipped alongside), so ``r_t`` summarises the
+    steps ``t..T-1`` (anti-causal) while ``f_t`` summarises ``0..t``; the
+    reversed branch *multiplies* the input features, the sum of both branches is
+    refined by the final block.
+
+    Args:
+        in_features, out_features, hidden, static_features, heads, d_state,
+        d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout: as in
+        :class:`SingleMambaEncoder`.
+        n_layers: Mamba blocks in *each* of the three stacks.
+
+    Shapes:
+        as :class:`SingleMambaEncoder`.
+    """
+
+    def __init__(
+        self,
+        *,
+        in_features: int,
+        out_features: int,
+        hidden: int = 32,
+        static_features: int = 8,
+        n_layers: int = 1,
+        heads: int = 4,
+        d_state: int = 10,
+        d_conv: int = 4,
+        expand: int = 4,
+        dt_rank: int | None = None,
+        feature_scale: Sequence[float] | None = None,
+        edge_bandwidth: float = 20.0,
+        dropout: float = 0.0,
+    ) -> None:
+        super().__init__(
+            in_features=in_features,
+            out_features=out_features,
+            hidden=hidden,
+            static_features=static_features,
+            heads=heads,
+            feature_scale=feature_scale,
+            edge_bandwidth=edge_bandwidth,
+            dropout=dropout,
+        )
+        kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
+        self.forward_branch = MambaStack(**kw)
+        self.reverse_branch = MambaStack(**kw)
+        self.final = MambaStack(**kw)
+
+    def reversed_sequence(self, h: Tensor, mask: Tensor) -> Tensor:
+        """The reversed branch, flipped back to forward time: ``r`` above. Shapes: [A, T, hidden]."""
+        return self.reverse_branch(h.flip(1), mask.flip(1)).flip(1)
+
+    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:
+        f = self.forward_branch(h, mask)
+        r = self.reversed_sequence(h, mask)
+        return self.final(f + r * h, mask)

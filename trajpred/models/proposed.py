@@ -1,0 +1,119 @@
+"""The paper's model: control inference + control evolution + dynamics + EKF.
+
+Encoder (graph + Mamba, eq. 9-13) infers the initial control ``u_0`` from the
+observed history; the decoder evolves it (eq. 14); the dynamics (eq. 3 or
+6-7) roll the state forward; the EKF time update (eq. 15-18) propagates the
+covariance with the decoder's process noise.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor, nn
+
+from trajpred.errors import DataError
+from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
+from trajpred.models.prediction import Prediction
+
+
+class ProposedModel(nn.Module):
+    r"""Graph-Mamba control encoder, control-evolution decoder, SSM/Koopman dynamics, EKF.
+
+    Rollout for ``k = 0 .. pred_len-1``, from the last observed state
+    ``s_0 = x[:, -1, :4]`` and ``P_0 = p0 I``:
+
+    .. math::
+        s_{k+1} = \psi(s_k, u_k), \quad
+        P_{k+1} = F_k P_k F_k^T + Q(u_k), \quad
+        u_{k+1} = A_3 u_k + B_3 g(s_k, u_k)
+
+    with ``F_k = d psi / d s (s_k, u_k)``. The decoder's GNN uses the graph of
+    the last observed step only; ground-truth future fields (``y``,
+    ``fut_mask``) are never read.
+
+    Args:
+        encoder: factory (e.g. ``functools.partial(SingleMambaEncoder, hidden=64)``),
+            called as ``encoder(in_features=node_features,
+            static_features=static_features, out_features=control_dim)``.
+        decoder: factory, called as ``decoder(control_dim=control_dim)``.
+        dynamics: factory, called as ``dynamics(control_dim=control_dim)``.
+        pred_len: future steps ``T_pred``.
+        dt: step length (s), e.g. 0.2 at 5 Hz.
+        node_features: node features per observed step (9).
+        static_features: static features per agent (8).
+        control_dim: ``d_u``.
+        p0: initial state covariance scale (``P_0 = p0 I``).
+
+    Shapes (A = batch.num_nodes, T = pred_len):
+        forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
+        and extras ``u`` [A, T, d_u] (the control driving each step), ``Q``
+        [A, T, 4, 4], ``state`` [A, T, 4], ``P`` [A, T, 4, 4].
+    """
+
+    def __init__(
+        self,
+        *,
+        encoder: Callable[..., nn.Module],
+        decoder: Callable[..., nn.Module],
+        dynamics: Callable[..., nn.Module],
+        pred_len: int,
+        dt: float,
+        node_features: int = 9,
+        static_features: int = 8,
+        control_dim: int = 16,
+        p0: float = 1e-5,
+    ) -> None:
+        super().__init__()
+        if pred_len < 1 or dt <= 0 or p0 <= 0:
+            raise ValueError(f"pred_len ({pred_len}) >= 1, dt ({dt}) > 0 and p0 ({p0}) > 0 are required")
+        self.encoder = encoder(in_features=node_features, static_features=static_features, out_features=control_dim)
+        self.decoder = decoder(control_dim=control_dim)
+        self.dynamics = dynamics(control_dim=control_dim)
+        self.pred_len = int(pred_len)
+        self.dt = float(dt)
+        self.control_dim = control_dim
+        self.p0 = float(p0)
+
+    def forward(self, batch) -> Prediction:
+        """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
+        x, obs_mask = batch.x, batch.obs_mask
+        if not bool(obs_mask[:, -1].all()):
+            raise DataError("sample contract: every node must be present at the last observed step (obs_mask[:, -1])")
+        u = self.encoder(
+            x=x,
+            obs_mask=obs_mask,
+            static=batch.static,
+            edge_index=batch.edge_index,
+            edge_time=batch.edge_time,
+            edge_attr=batch.edge_attr,
+        )
+        last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
+        s = x[:, -1, :4]
+        s_ref = s
+        P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
+        states, covs, controls, noises = [], [], [], []
+        for k in range(self.pred_len):
+            Q = self.decoder.process_noise(u)
+            s_next, F = self.dynamics.step_and_jacobian(s, u, self.dt)
+            P = ekf_predict(P, F, Q)
+            states.append(s_next)
+            covs.append(P)
+            controls.append(u)
+            noises.append(Q)
+            if k + 1 < self.pred_len:
+                u = self.decoder(s, u, s_ref=s_ref, edge_index=last_edges)
+            s = s_next
+        state = torch.stack(states, dim=1)
+        P_all = torch.stack(covs, dim=1)
+        return Prediction(
+            mean=state[..., :2],
+            cov=position_covariance(P_all),
+            extras={"u": torch.stack(controls, dim=1), "Q": torch.stack(noises, dim=1), "state": state, "P": P_all},
+        )
+
+    def interpretability(self) -> dict[str, Tensor]:
+        """Learned constant matrices, detached: ``A``, ``B`` (ssm) or ``A1``, ``B1``, ``C``
+        (koopman) of the dynamics, and ``A3``, ``B3`` of the control evolution."""
+        mats = {**self.dynamics.matrices(), **self.decoder.matrices()}
+        return {k: v.detach().clone() for k, v in mats.items()}
