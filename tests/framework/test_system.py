@@ -1,0 +1,91 @@
+"""The Lightning system: scored agents, the non-finite-loss stop, and resume from a checkpoint."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import lightning as L
+import pytest
+import torch
+from torch import nn
+from torch_geometric.data import Batch
+from torch_geometric.loader import DataLoader
+
+from support.synthetic import write_round_recording
+from trajpred.data.sample import make_sample
+from trajpred.errors import ConfigError, TrajpredError
+from trajpred.lit.system import PredictionSystem
+from trajpred.models.prediction import Prediction
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def samples(n: int = 4, pred_len: int = 3):
+    out = []
+    for i in range(n):
+        x = torch.zeros(2, 2, 9)
+        x[:, :, 2] = 1.0
+        y = torch.zeros(2, pred_len, 6)
+        y[0, :, 0] = torch.arange(1, pred_len + 1) * 1.0  # target moves 1 m per step
+        y[1, :, 0] = 10.0  # the neighbour is far from where a zero predictor puts it
+        out.append(make_sample(x=x, obs_mask=torch.ones(2, 2, dtype=torch.bool), y=y,
+                               fut_mask=torch.ones(2, pred_len, dtype=torch.bool), static=torch.zeros(2, 8),
+                               origin=torch.zeros(2), flip=torch.ones(2), meta=torch.tensor([0, i, 0])))
+    return out
+
+
+class Zero(nn.Module):
+    def __init__(self, value: float = 0.0) -> None:
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(value))
+
+    def forward(self, batch) -> Prediction:
+        mean = torch.zeros(batch.num_nodes, 3, 2) * self.w
+        return Prediction(mean=mean)
+
+
+def trainer() -> L.Trainer:
+    return L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                     enable_model_summary=False, accelerator="cpu")
+
+
+@pytest.mark.parametrize("scored, ade", [("target", 2.0), ("all", 6.0)])
+def test_scored_agents_setting(scored, ade):
+    # Zero predictor: target errors 1, 2, 3 -> ADE 2; neighbour errors 10 -> all-agents ADE (2 + 10) / 2 = 6.
+    system = PredictionSystem(model=Zero(1.0), scored=scored)
+    trainer().test(system, dataloaders=DataLoader(samples(), batch_size=2), verbose=False)
+    assert system.test_results["ADE"] == pytest.approx(ade)
+    assert system.test_results["ANLL"] is None  # no covariance -> no NLL, not a crash
+
+
+def test_non_finite_loss_stops_with_step_and_batch():
+    system = PredictionSystem(model=Zero(float("nan")))
+    with pytest.raises(TrajpredError, match=r"non-finite train loss .* global step 0, epoch 0, batch of 2 samples"):
+        trainer().fit(system, train_dataloaders=DataLoader(samples(), batch_size=2))
+
+
+def test_bad_settings_are_named():
+    with pytest.raises(ConfigError, match="system.scored='some'"):
+        PredictionSystem(model=Zero(), scored="some")
+    with pytest.raises(ConfigError, match="system.warmup_loss"):
+        PredictionSystem(model=Zero(), warmup_loss="l7")
+
+
+def test_resume_from_checkpoint(tmp_path):
+    raw = write_round_recording(tmp_path / "raw", name="00", seed=0)
+    common = [sys.executable, str(REPO / "run.py"), "data=round", f"data.raw_dir={raw}", "data.recordings=null",
+              "data.stride=25", "preset=tiny", f"cache_dir={tmp_path / 'cache'}", "encoder.hidden=16",
+              "data.preprocess_workers=1", "data.split_blocks=3"]
+    first = subprocess.run([*common, f"hydra.run.dir={tmp_path / 'a'}"], capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr[-3000:]
+    ckpt = tmp_path / "a" / "checkpoints" / "last.ckpt"
+    assert ckpt.exists()
+    second = subprocess.run([*common, f"hydra.run.dir={tmp_path / 'b'}", f"ckpt_path={ckpt}", "trainer.max_epochs=2"],
+                            capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert "Restoring states from the checkpoint" in second.stderr + second.stdout
+    state = torch.load(tmp_path / "b" / "checkpoints" / "last.ckpt", weights_only=False)
+    assert state["epoch"] == 1  # continued with the second epoch, not from scratch
+    assert json.loads((tmp_path / "b" / "metrics.json").read_text())["status"] == "ok"
