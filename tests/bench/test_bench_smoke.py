@@ -1,0 +1,65 @@
+"""Smoke tests of ``make bench-data`` / ``make bench-model`` at tiny sizes (``--quick``)."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from trajpred.bench import data as bench_data
+from trajpred.bench import model as bench_model
+
+
+def _positive_finite(row: dict, keys) -> None:
+    for key in keys:
+        value = row[key]
+        assert isinstance(value, (int, float)) and not isinstance(value, bool), (key, value)
+        assert math.isfinite(value) and value > 0, (key, value)
+
+
+def test_bench_data_quick(tmp_path, capsys):
+    pytest.importorskip("sumo", reason="the simulated recordings need the eclipse-sumo wheel")
+    out = tmp_path / "bench_data.json"
+    result = bench_data.main(["--quick", "--cache-dir", str(tmp_path / "cache"), "--out", str(out)])
+
+    assert [r["source"] for r in result["sources"]] == list(bench_data.DATASETS)
+    for row in result["sources"]:
+        _positive_finite(row, ("recordings", "input_rows", "samples", "read_s", "preprocess_s", "input_rows_per_s",
+                               "samples_per_s", "build_w1_s", "build_w2_s"))
+        ref = row["reference"]
+        assert ref["identical"] is True
+        _positive_finite(ref, ("ref_samples", "ref_s", "ref_samples_per_s", "ours_samples_per_s", "speed_ratio"))
+    extrapolation = result["highd_extrapolation"]
+    assert len(extrapolation) == len(bench_data.HIGHD_ROWS_PER_RECORDING)
+    for row in extrapolation:
+        _positive_finite(row, ("total_rows", "est_samples", "est_w1_s", "est_w2_s", "est_memory_gib",
+                               "speedup_2_workers"))
+    assert json.loads(out.read_text())["sources"][0]["source"] == "sim_highway"
+    printed = capsys.readouterr().out
+    for text in ("machine: CPU", "input rows/s", "ours/reference", "2 workers"):
+        assert text in printed
+
+
+def test_bench_model_quick(tmp_path, capsys):
+    out = tmp_path / "bench_model.json"
+    result = bench_model.main(["--quick", "--out", str(out)])
+
+    rows = {r["model"]: r for r in result["models"]}
+    expected = {f"{e}/{d}/{y}" for e, d, y in bench_model.COMBOS} | set(bench_model.BASELINES)
+    assert set(rows) == expected and len(bench_model.COMBOS) == 8
+    for name, row in rows.items():
+        _positive_finite(row, ("latency_ms", "latency_p90_ms"))
+        if row["kind"] == "proposed":
+            _positive_finite(row, ("params", "train_step_s", "train_samples_per_s"))
+            peak = row["train_peak_mib"]
+            assert peak is None or (math.isfinite(peak) and peak >= 0), (name, peak)
+        else:
+            assert row["params"] == 0 and "train_samples_per_s" not in row
+    scan = {r["impl"]: r for r in result["scan"]}
+    assert set(scan) == {"selective_scan", "selective_scan_reference", "ratio reference / ours"}
+    for row in scan.values():
+        _positive_finite(row, ("forward_ms", "fwd_bwd_ms"))
+    assert json.loads(out.read_text())["models"][0]["model"] == "mixed/graph/ssm"
+    printed = capsys.readouterr().out
+    for text in ("machine: CPU", "train samples/s", "latency ms/scene", "selective_scan_reference"):
+        assert text in printed

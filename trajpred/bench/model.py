@@ -1,0 +1,556 @@
+"""Model cost: parameters, training throughput, per-scene latency, peak memory.
+
+``python -m trajpred.bench.model [--quick] [--data sim_round] [--threads N] [--out results.json]``
+
+For each of the 8 encoder x decoder x dynamics combinations of the proposed
+model (composed from ``conf/`` with Hydra, exactly as ``run.py`` would), on a
+synthetic batch of 128 samples x 11 agents built with
+:func:`trajpred.data.sample.make_sample` and ``torch_geometric.data.Batch``:
+
+- parameters (trainable);
+- training samples/s: forward + masked Gaussian NLL + backward + gradient
+  clipping (5, as ``conf/trainer``) + Adam step, median step time of 3 steps
+  after one warm-up step (the memory step);
+- inference latency of one scene (one sample of 11 agents, eval mode,
+  ``torch.no_grad``), median ms;
+- memory of a training step, two ways: (a) *saved for backward*: the distinct
+  tensor storages autograd keeps between forward and backward (counted with
+  ``torch.autograd.graph.saved_tensors_hooks``; parameters and inputs
+  excluded), i.e. the activation memory, independent of the allocator; not
+  available for Koopman dynamics, whose ``torch.func.jacrev`` refuses the
+  hooks; (b) *train peak*: the resident-set high-water mark of the first
+  training step above the resident set just before it (``VmHWM - VmRSS``,
+  the mark reset via ``/proc/self/clear_refs``), in a fresh subprocess per
+  combination so no earlier model's freed memory is reused: activations,
+  autograd temporaries, gradients, Adam state and allocator overhead, not the
+  interpreter, libraries, weights or batch (on CUDA:
+  ``torch.cuda.max_memory_allocated`` above the allocation before the step);
+
+plus the CV/CA baselines (latency only: nothing is trained) and the Mamba
+selective scan (:func:`~trajpred.models.mamba.selective_scan`, vectorised with a
+manual backward) against the plain sequential loop under autograd
+(:func:`~trajpred.models.mamba.selective_scan_reference`) on the same inputs,
+at the encoder's size: 1408 agents (128 x 11) x d_inner 256 x T 15 x d_state 10
+(time, saved-for-backward bytes and peak RSS, a fresh process per implementation).
+
+``--threads N`` sets torch's intra-op threads (default: torch's, one per core).
+On a machine shared with other jobs, oversubscribed OpenMP threads can make
+small ops orders of magnitude slower; the header prints the load average.
+
+``--quick`` (smoke test) runs everything in-process, 1 thread, with 4 samples
+x 3 agents, short horizons, small models and one timed repetition.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import gc
+import itertools
+import json
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from trajpred.bench import CONF, PeakRSS, machine_info, machine_line, median_time, write_json_atomic
+from trajpred.bench.table import Column, render
+
+ENCODERS = ("mixed", "single")
+DECODERS = ("graph", "nograph")
+DYNAMICS = ("ssm", "koopman")
+COMBOS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(ENCODERS, DECODERS, DYNAMICS))
+BASELINES = ("cv", "ca")
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """Benchmark sizes (full run or ``--quick``)."""
+
+    batch_samples: int = 128
+    nodes: int = 11
+    train_warmup: int = 1
+    train_steps: int = 3
+    #: Stop timing training steps once this much time was spent (after at least 3).
+    train_budget_s: float = 15.0
+    latency_warmup: int = 3
+    latency_reps: int = 15
+    scan_batch: int = 1408
+    scan_d_inner: int = 256
+    scan_len: int = 15
+    scan_d_state: int = 10
+    scan_reps: int = 5
+    isolate: bool = True  # one subprocess per combination (honest peak memory)
+    #: Hydra overrides applied to every model (``--quick`` shrinks the models and horizons).
+    overrides: tuple[str, ...] = ()
+    #: torch intra-op threads (None: torch's default, one per core).
+    threads: int | None = None
+
+
+FULL = Sizes()
+QUICK = Sizes(batch_samples=4, nodes=3, train_warmup=1, train_steps=1, latency_warmup=1, latency_reps=2,
+              scan_batch=64, scan_d_inner=32, scan_reps=1, isolate=False,
+              overrides=("data.obs_len=4", "data.pred_len=3", "encoder.hidden=16", "model.control_dim=8"), threads=1)
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def compose_model_config(*, data: str, model: str = "proposed", encoder: str = "mixed", decoder: str = "graph",
+                         dynamics: str = "ssm", overrides: tuple[str, ...] = ()):
+    """The composed ``train`` config for one combination (as ``run.py`` composes it)."""
+    from hydra import compose, initialize_config_dir
+
+    import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers)
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("train", overrides=[f"data={data}", f"model={model}", f"encoder={encoder}",
+                                           f"decoder={decoder}", f"dynamics={dynamics}", *overrides])
+
+
+def build_model(cfg) -> torch.nn.Module:
+    from hydra.utils import instantiate
+
+    return instantiate(cfg.model)
+
+
+def synthetic_sample(*, nodes: int, obs_len: int, pred_len: int, dt: float, generator: torch.Generator):
+    """One scene of the sample contract: agents in near-constant-acceleration motion.
+
+    Some neighbours enter late (leading steps masked) and some leave early
+    (future steps masked), as in the preprocessed data; every agent is present
+    at the last observed step.
+    """
+    from trajpred.data.sample import make_sample
+
+    g = generator
+    length = obs_len + pred_len
+    t = torch.arange(length, dtype=torch.float32) * dt
+    p0 = torch.randn(nodes, 1, 2, generator=g) * torch.tensor([40.0, 6.0])
+    v = torch.randn(nodes, 1, 2, generator=g) * torch.tensor([4.0, 0.5]) + torch.tensor([25.0, 0.0])
+    a = torch.randn(nodes, 1, 2, generator=g) * 0.3
+    tt = t[None, :, None]
+    pos, vel, acc = p0 + v * tt + 0.5 * a * tt**2, v + a * tt, a.expand(nodes, length, 2)
+    heading = torch.atan2(vel[..., 1], vel[..., 0])
+    ctx = torch.rand(nodes, length, 2, generator=g) * 2 - 1
+    feat = torch.cat([pos, vel, acc, heading[..., None], ctx], dim=-1)
+    obs_mask = torch.ones(nodes, obs_len, dtype=torch.bool)
+    fut_mask = torch.ones(nodes, pred_len, dtype=torch.bool)
+    for node in range(1, nodes):
+        if node % 3 == 0:
+            obs_mask[node, : int(torch.randint(1, obs_len, (1,), generator=g))] = False
+        if node % 4 == 0:
+            fut_mask[node, int(torch.randint(1, pred_len, (1,), generator=g)):] = False
+    x = feat[:, :obs_len] * obs_mask[..., None]
+    y = feat[:, obs_len:, :6] * fut_mask[..., None]
+    static = torch.zeros(nodes, 8)
+    static[:, 0] = 1.0
+    static[:, 6], static[:, 7] = 1.9, 4.6
+    return make_sample(x=x, obs_mask=obs_mask, y=y, fut_mask=fut_mask, static=static, origin=torch.zeros(2),
+                       flip=torch.ones(2), meta=torch.zeros(3, dtype=torch.long))
+
+
+def synthetic_batch(*, samples: int, nodes: int, obs_len: int, pred_len: int, dt: float, seed: int = 0):
+    from torch_geometric.data import Batch
+
+    g = torch.Generator().manual_seed(seed)
+    return Batch.from_data_list([synthetic_sample(nodes=nodes, obs_len=obs_len, pred_len=pred_len, dt=dt, generator=g)
+                                 for _ in range(samples)])
+
+
+class SavedTensors:
+    """Bytes autograd keeps for the backward while the ``with`` body runs.
+
+    Counts every distinct storage packed by ``saved_tensors_hooks`` (custom
+    ``autograd.Function``s included), except those of ``exclude`` (the
+    parameters, which are resident anyway): the activation memory a training
+    step needs, independent of the allocator.
+    """
+
+    def __init__(self, exclude=()) -> None:
+        self._skip = {p.untyped_storage().data_ptr() for p in exclude}
+        self._seen: dict[int, int] = {}
+        self._hooks = torch.autograd.graph.saved_tensors_hooks(self._pack, lambda t: t)
+
+    def _pack(self, t: torch.Tensor) -> torch.Tensor:
+        st = t.untyped_storage()
+        if st.data_ptr() not in self._skip:
+            self._seen[st.data_ptr()] = st.nbytes()
+        return t
+
+    def __enter__(self) -> "SavedTensors":
+        self._hooks.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._hooks.__exit__(*exc)
+
+    @property
+    def mib(self) -> float:
+        return sum(self._seen.values()) / 2**20
+
+
+def _hooks_supported(net: torch.nn.Module, batch) -> bool:
+    """Whether a forward of ``net`` runs under saved-tensor hooks (``torch.func`` transforms do not)."""
+    from torch_geometric.data import Batch
+
+    one = Batch.from_data_list([batch.get_example(0)])
+    try:
+        with torch.autograd.graph.saved_tensors_hooks(lambda t: t, lambda t: t):
+            net(one)
+    except RuntimeError as err:
+        if "saved tensor hooks" in str(err):
+            return False
+        raise
+    return True
+
+
+def _loss(pred, batch) -> torch.Tensor:
+    """The training loss of :class:`~trajpred.lit.system.PredictionSystem` after its warm-up epochs."""
+    from trajpred.models.losses import masked_gaussian_nll, masked_mse
+
+    if pred.cov is None:
+        return masked_mse(pred, batch.y, batch.fut_mask)
+    return masked_gaussian_nll(pred, batch.y, batch.fut_mask)
+
+
+# --------------------------------------------------------------------------- one model
+
+
+def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
+              sizes: Sizes) -> dict:
+    """All measurements of one model, in this process (at the current torch thread count)."""
+    torch.manual_seed(0)
+    cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
+                               dynamics=dynamics or "ssm",
+                               overrides=tuple(o for o in sizes.overrides if model == "proposed" or not o.startswith("model.")))
+    net = build_model(cfg)
+    obs_len, pred_len = int(cfg.data.obs_len), int(cfg.data.pred_len)
+    dt = 1.0 / float(cfg.data.sample_rate)
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    net.to(device)
+    params = [p for p in net.parameters() if p.requires_grad]
+    row: dict[str, object] = {
+        "model": model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}",
+        "kind": model, "encoder": encoder, "decoder": decoder, "dynamics": dynamics,
+        "params": sum(p.numel() for p in params),
+        "batch_samples": sizes.batch_samples, "nodes": sizes.nodes, "obs_len": obs_len, "pred_len": pred_len,
+        "device": str(device),
+    }
+
+    def sync() -> None:
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+
+    if params:
+        batch = synthetic_batch(samples=sizes.batch_samples, nodes=sizes.nodes, obs_len=obs_len,
+                                pred_len=pred_len, dt=dt, seed=1).to(device)
+        opt = torch.optim.Adam(params, lr=1e-3)
+        net.train()
+
+        def train_step() -> None:
+            opt.zero_grad(set_to_none=True)
+            loss = _loss(net(batch), batch)
+            if not torch.isfinite(loss):
+                raise RuntimeError(f"{row['model']}: non-finite loss {loss.item()} on the synthetic batch")
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 5.0)
+            opt.step()
+            sync()
+
+        # The first step (fresh process: nothing cached by the allocator yet) gives the memory.
+        saved = SavedTensors(exclude=[*params, *(v for _, v in batch if torch.is_tensor(v))])
+        if not _hooks_supported(net, batch):
+            saved = contextlib.nullcontext()  # torch.func (Koopman Jacobian) refuses saved-tensor hooks
+        if device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats()
+            before = torch.cuda.memory_allocated()
+            with saved:
+                train_step()
+            row["train_peak_mib"] = (torch.cuda.max_memory_allocated() - before) / 2**20
+            row["memory_method"] = "cuda max_memory_allocated - allocated before the first step"
+        else:
+            with PeakRSS() as peak, saved:
+                train_step()
+            row["train_peak_mib"] = peak.mib
+            row["memory_method"] = "VmHWM - VmRSS over the first training step (clear_refs reset)"
+        row["saved_for_backward_mib"] = saved.mib if isinstance(saved, SavedTensors) else None
+        for _ in range(sizes.train_warmup - 1):
+            train_step()
+        t0 = time.perf_counter()
+        train_step()
+        steps = [time.perf_counter() - t0]
+        while len(steps) < sizes.train_steps and (len(steps) < 3 or sum(steps) < sizes.train_budget_s):
+            t0 = time.perf_counter()
+            train_step()
+            steps.append(time.perf_counter() - t0)
+        step_s = statistics.median(steps)
+        row["train_step_s"] = step_s
+        row["train_samples_per_s"] = sizes.batch_samples / step_s
+        row["train_step_times_s"] = steps
+        row["train_spread"] = max(steps) / min(steps)
+        del opt, batch
+        gc.collect()
+
+    scene = synthetic_batch(samples=1, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len, dt=dt,
+                            seed=2).to(device)
+    net.eval()
+
+    def infer() -> None:
+        with torch.no_grad():
+            pred = net(scene)
+        if not torch.isfinite(pred.mean).all():
+            raise RuntimeError(f"{row['model']}: non-finite prediction on the synthetic scene")
+        sync()
+
+    lat_s, lats = median_time(infer, reps=sizes.latency_reps, warmup=sizes.latency_warmup)
+    row["latency_ms"] = 1e3 * lat_s
+    row["latency_p90_ms"] = 1e3 * statistics.quantiles(lats, n=10)[-1] if len(lats) >= 2 else 1e3 * lat_s
+    row["torch_threads"] = torch.get_num_threads()
+    return row
+
+
+def _bench_isolated(spec: dict, sizes: Sizes) -> dict:
+    """:func:`bench_one` in a fresh interpreter (so peak memory is not shared across models)."""
+    payload = json.dumps({"spec": spec, "sizes": sizes.__dict__})
+    proc = subprocess.run([sys.executable, "-m", "trajpred.bench.model", "--worker", payload],
+                          capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"benchmark worker for {spec} failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
+    for line in reversed(proc.stdout.splitlines()):
+        if line.startswith("{"):
+            return json.loads(line)
+    raise RuntimeError(f"benchmark worker for {spec} printed no result:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
+
+
+# --------------------------------------------------------------------------- selective scan
+
+
+def scan_inputs(*, batch: int, d_inner: int, length: int, d_state: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    """Inputs shaped as in :class:`~trajpred.models.mamba.MambaBlock` (softplus Δ, S4D-real A)."""
+    g = torch.Generator().manual_seed(seed)
+    return {
+        "u": torch.randn(batch, d_inner, length, generator=g),
+        "delta": torch.nn.functional.softplus(torch.randn(batch, d_inner, length, generator=g) - 2.0),
+        "A": -torch.arange(1, d_state + 1, dtype=torch.float32).repeat(d_inner, 1),
+        "B": torch.randn(batch, d_state, length, generator=g),
+        "C": torch.randn(batch, d_state, length, generator=g),
+        "D": torch.ones(d_inner),
+    }
+
+
+SCAN_IMPLS = ("selective_scan", "selective_scan_reference")
+
+
+def _scan_fn(name: str):
+    from trajpred.models import mamba
+
+    return getattr(mamba, name)
+
+
+def _scan_case(sizes: Sizes) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    base = scan_inputs(batch=sizes.scan_batch, d_inner=sizes.scan_d_inner, length=sizes.scan_len,
+                       d_state=sizes.scan_d_state)
+    gy = torch.randn(sizes.scan_batch, sizes.scan_d_inner, sizes.scan_len, generator=torch.Generator().manual_seed(1))
+    return base, gy
+
+
+def _scan_fwd_bwd(name: str, base: dict[str, torch.Tensor], gy: torch.Tensor, saved: SavedTensors | None = None):
+    leaves = {k: v.clone().requires_grad_(True) for k, v in base.items()}
+    if saved is None:
+        y = _scan_fn(name)(**leaves)
+    else:
+        with saved:
+            y = _scan_fn(name)(**leaves)
+    y.backward(gy)
+    return y.detach(), [leaves[k].grad for k in base]
+
+
+def scan_peak(name: str, sizes: Sizes) -> float | None:
+    """Peak RSS (MiB) of the first forward + backward of one scan in this process."""
+    base, gy = _scan_case(sizes)
+    gc.collect()
+    with PeakRSS() as peak:
+        _scan_fwd_bwd(name, base, gy)
+    return peak.mib
+
+
+def _scan_peak_isolated(name: str, sizes: Sizes) -> float | None:
+    payload = json.dumps({"scan": name, "sizes": sizes.__dict__})
+    proc = subprocess.run([sys.executable, "-m", "trajpred.bench.model", "--worker", payload],
+                          capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"scan memory worker for {name} failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])["fwd_bwd_peak_mib"]
+
+
+def bench_scan(sizes: Sizes) -> list[dict]:
+    """Forward and forward+backward time and memory of both scans on the same inputs.
+
+    Memory: bytes autograd saves for the backward (:class:`SavedTensors`), and
+    the RSS high-water mark of the first forward + backward (a fresh process
+    per implementation unless ``sizes.isolate`` is off).
+    """
+    base, gy = _scan_case(sizes)
+    outputs: dict[str, tuple[torch.Tensor, list[torch.Tensor]]] = {}
+    rows = []
+    for name in SCAN_IMPLS:
+        fn = _scan_fn(name)
+        peak = _scan_peak_isolated(name, sizes) if sizes.isolate else scan_peak(name, sizes)
+
+        def forward() -> None:
+            with torch.no_grad():
+                fn(**base)
+
+        fwd_s, _ = median_time(forward, reps=sizes.scan_reps, warmup=1)
+        fb_s, _ = median_time(lambda: outputs.__setitem__(name, _scan_fwd_bwd(name, base, gy)),
+                              reps=sizes.scan_reps, warmup=1)
+        saved = SavedTensors(exclude=list(base.values()))
+        _scan_fwd_bwd(name, base, gy, saved)
+        rows.append({"impl": name, "forward_ms": 1e3 * fwd_s, "fwd_bwd_ms": 1e3 * fb_s,
+                     "saved_for_backward_mib": saved.mib, "fwd_bwd_peak_mib": peak})
+    (y0, g0), (y1, g1) = outputs["selective_scan"], outputs["selective_scan_reference"]
+    scale = float(y1.abs().max())
+    max_dy = float((y0 - y1).abs().max())
+    max_dg = max(float((a - b).abs().max() / b.abs().max().clamp(min=1e-30)) for a, b in zip(g0, g1))
+    if not (max_dy <= 1e-4 * max(scale, 1.0) and max_dg <= 1e-3):
+        raise AssertionError(f"selective_scan disagrees with the reference: max |dy| {max_dy:g}, "
+                             f"max relative |dgrad| {max_dg:g}")
+    ours, ref = rows
+
+    def ratio(key: str) -> float | None:
+        return ref[key] / ours[key] if ours.get(key) and ref.get(key) else None
+
+    for r in rows:
+        r.update(max_abs_dy=max_dy, max_rel_dgrad=max_dg)
+    return [*rows, {"impl": "ratio reference / ours",
+                    **{k: ratio(k) for k in ("forward_ms", "fwd_bwd_ms", "saved_for_backward_mib", "fwd_bwd_peak_mib")}}]
+
+
+# --------------------------------------------------------------------------- driver
+
+
+MODEL_COLUMNS = (
+    Column("model", "model (encoder/decoder/dynamics)"),
+    Column("params", "params", ",d"),
+    Column("train_samples_per_s", "train samples/s", ",.1f"),
+    Column("train_step_s", "train step s", ".3f"),
+    Column("train_spread", "max/min", ".2f"),
+    Column("latency_ms", "latency ms/scene", ".2f"),
+    Column("latency_p90_ms", "p90 ms", ".2f"),
+    Column("saved_for_backward_mib", "saved for bwd MiB", ",.0f"),
+    Column("train_peak_mib", "train peak MiB", ",.0f"),
+)
+SCAN_COLUMNS = (
+    Column("impl", "scan"),
+    Column("forward_ms", "forward ms", ",.2f"),
+    Column("fwd_bwd_ms", "fwd+bwd ms", ",.2f"),
+    Column("saved_for_backward_mib", "saved for bwd MiB", ",.1f"),
+    Column("fwd_bwd_peak_mib", "fwd+bwd peak MiB", ",.1f"),
+)
+
+
+def run(*, quick: bool = False, data: str = "sim_round", combos=COMBOS, baselines=BASELINES,
+        sizes: Sizes | None = None, threads: int | None = None, log=print) -> dict:
+    """Run the model benchmark; returns ``{"machine", "sizes", "models", "scan"}``."""
+    sizes = sizes or (QUICK if quick else FULL)
+    if threads is not None:
+        sizes = dataclasses.replace(sizes, threads=threads)
+    previous_threads = torch.get_num_threads()
+    if sizes.threads:
+        torch.set_num_threads(sizes.threads)
+    try:
+        return _run(data=data, combos=combos, baselines=baselines, sizes=sizes, log=log)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _run(*, data: str, combos, baselines, sizes: Sizes, log) -> dict:
+    info = machine_info()
+    log(machine_line(info))
+    t0 = time.perf_counter()
+    specs = [{"model": "proposed", "encoder": e, "decoder": d, "dynamics": y} for e, d, y in combos]
+    specs += [{"model": b, "encoder": None, "decoder": None, "dynamics": None} for b in baselines]
+    rows = []
+    for spec in specs:
+        row = _bench_isolated({**spec, "data": data}, sizes) if sizes.isolate else bench_one(data=data, sizes=sizes, **spec)
+        rows.append(row)
+        train = f"{row['train_samples_per_s']:.1f} train samples/s, " if "train_samples_per_s" in row else ""
+        log(f"  {row['model']}: {train}{row['latency_ms']:.2f} ms/scene")
+    scan = bench_scan(sizes)
+    return {"machine": info, "data": data, "sizes": sizes.__dict__, "models": rows, "scan": scan,
+            "wall_s": time.perf_counter() - t0}
+
+
+def report(result: dict) -> str:
+    s = result["sizes"]
+    counts = sorted({len(r["train_step_times_s"]) for r in result["models"] if "train_step_times_s" in r})
+    n_steps = "-".join(str(c) for c in (counts[0], counts[-1]) if c) if counts else "0"
+    if counts and counts[0] == counts[-1]:
+        n_steps = str(counts[0])
+    models = render(
+        result["models"], MODEL_COLUMNS,
+        title=(f"Model cost, data={result['data']} shapes (T_obs {result['models'][0]['obs_len']}, T_pred "
+               f"{result['models'][0]['pred_len']}); training batch {s['batch_samples']} samples x {s['nodes']} "
+               f"agents; latency: one scene of {s['nodes']} agents"),
+        notes=("train: forward + Gaussian NLL + backward + clip 5 + Adam, median of "
+               f"{n_steps} steps after {s['train_warmup']} warm-up; latency: eval, no_grad, median of "
+               f"{s['latency_reps']}; max/min: slowest over fastest timed step (far above 1: the machine was "
+               "busy); CV/CA train nothing.",
+               "saved for bwd: distinct tensor storages autograd keeps for the backward (saved_tensors_hooks; "
+               "parameters and inputs excluded) = activation memory, allocator-independent; '-' for Koopman "
+               "(torch.func.jacrev refuses the hooks).",
+               "train peak: resident-set high-water mark of the first training step above the resident set before it "
+               "(VmHWM - VmRSS, /proc/self/clear_refs reset"
+               + (", fresh process per model" if s["isolate"] else ", in-process") + "): activations, autograd "
+               "temporaries, gradients, Adam state, allocator overhead."),
+    )
+    scan = render(
+        result["scan"], SCAN_COLUMNS,
+        title=(f"Selective scan on CPU, batch {s['scan_batch']} x d_inner {s['scan_d_inner']} x T {s['scan_len']} x "
+               f"d_state {s['scan_d_state']} (median of {s['scan_reps']}); same inputs"),
+        notes=(f"outputs agree: max |dy| {result['scan'][0]['max_abs_dy']:.2e}, max relative |dgrad| "
+               f"{result['scan'][0]['max_rel_dgrad']:.2e}; peak = VmHWM - VmRSS over the first fwd+bwd"
+               + (" in a fresh process per implementation." if s["isolate"] else " (in-process)."),),
+    )
+    return f"{models}\n\n{scan}"
+
+
+def main(argv: list[str] | None = None) -> dict | None:
+    parser = argparse.ArgumentParser(prog="python -m trajpred.bench.model", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, in-process (smoke test)")
+    parser.add_argument("--data", default="sim_round", choices=("sim_round", "sim_highway"),
+                        help="dataset config whose shapes (obs_len, pred_len, dt) the models get")
+    parser.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core; "
+                        "quick: 1)")
+    parser.add_argument("--out", type=Path, help="also write the results as JSON (atomically)")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        job = json.loads(args.worker)
+        sizes = Sizes(**{**job["sizes"], "overrides": tuple(job["sizes"]["overrides"])})
+        if sizes.threads:
+            torch.set_num_threads(sizes.threads)
+        if "scan" in job:
+            print(json.dumps({"fwd_bwd_peak_mib": scan_peak(job["scan"], sizes)}), flush=True)
+            return None
+        spec = dict(job["spec"])
+        data = spec.pop("data")
+        print(json.dumps(bench_one(data=data, sizes=sizes, **spec)), flush=True)
+        return None
+    result = run(quick=args.quick, data=args.data, threads=args.threads)
+    print()
+    print(report(result), flush=True)
+    print(f"\n(total {result['wall_s']:.0f} s)")
+    if args.out:
+        write_json_atomic(args.out, result)
+        print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
