@@ -200,3 +200,19 @@ def test_protocol_rejects_out_of_range_settings():
         Protocol(source="round", obs_len=15, target_classes=("tank",))
     with pytest.raises(ConfigError, match="data.source='foo'"):
         Protocol(source="foo", obs_len=15)
+
+
+def test_scene_centres_follow_mtpgo_tables():
+    from trajpred.data.protocol import known_scene_centre
+
+    assert known_scene_centre("round", 0, "09") == (80.976, -46.940)
+    assert known_scene_centre("ind", 4, "00") == (143.255, -57.912)
+    assert known_scene_centre("ind", 1, "12") == (55.721, -32.748)
+    assert known_scene_centre("ind", 2, "18") == (47.412, -28.838)
+    assert known_scene_centre("ind", 3, "31") == (40.080, -25.417)
+    assert known_scene_centre("round", 1, "02") is None
+    # Unknown location: the mean position of the recording is the centre.
+    rec = make_recording("round", [dict(frames=FRAMES, x=10.0, y=20.0), dict(frames=FRAMES, x=30.0, y=40.0)],
+                         location=5)
+    out = preprocess_recording(rec, proto("round"))
+    np.testing.assert_allclose(out["origin"][0], [20.0, 30.0])

@@ -45,8 +45,8 @@ from omegaconf import OmegaConf
 
 from trajpred.bench import CONF, machine_info, machine_line, write_json_atomic
 from trajpred.bench.table import Column, render
-from trajpred.data.preprocess import downsample_factor, preprocess_recording
-from trajpred.data.protocol import SCENE_CENTRES, Protocol
+from trajpred.data.preprocess import downsample_factor, preprocess_recording, scene_centre
+from trajpred.data.protocol import Protocol
 from trajpred.data.recording import AGENT_CLASSES, Recording
 from trajpred.data.shards import build_dataset
 
@@ -173,12 +173,7 @@ def reference_samples(rec: Recording, protocol: Protocol, targets, first_frames)
     df["px"] = df["x"].to_numpy() + ahead * 0.5 * length_m[df["track"].to_numpy()] if highd else df["x"]
     df["py"] = df["y"]
     if not highd:
-        if protocol.scene_centre is not None:
-            centre = tuple(protocol.scene_centre)
-        else:
-            centre = SCENE_CENTRES.get((rec.source, rec.location))
-            if centre is None:
-                centre = tuple(rec.tracks[["x", "y"]].to_numpy().mean(axis=0))
+        centre = tuple(scene_centre(rec, protocol))
     markings = {1: sorted(map(float, rec.upper_lane_markings)) if highd else None,
                 2: sorted(map(float, rec.lower_lane_markings)) if highd else None}
     cls_index = {c: i for i, c in enumerate(AGENT_CLASSES)}

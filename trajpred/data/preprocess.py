@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from trajpred.data.protocol import SCENE_CENTRES, Protocol
+from trajpred.data.protocol import Protocol, known_scene_centre
 from trajpred.data.recording import AGENT_CLASSES, Recording
 from trajpred.errors import DataError
 
@@ -59,10 +59,11 @@ def split_of_frames(first: int, last: int, protocol: Protocol) -> tuple[np.ndarr
     return split, run
 
 
-def _scene_centre(rec: Recording, protocol: Protocol) -> np.ndarray:
+def scene_centre(rec: Recording, protocol: Protocol) -> np.ndarray:
+    """p0 of a non-highD recording: the override, MTP-GO's table, else the mean position."""
     if protocol.scene_centre is not None:
         return np.asarray(protocol.scene_centre, dtype=np.float64)
-    known = SCENE_CENTRES.get((rec.source, rec.location))
+    known = known_scene_centre(rec.source, rec.location, rec.name)
     if known is not None:
         return np.asarray(known, dtype=np.float64)
     return rec.tracks[["x", "y"]].to_numpy().mean(axis=0)
@@ -207,7 +208,7 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
         ctx0 *= flip[:, None, None, 1]
         ctx1 *= flip[:, None, None, 1]
     else:
-        centre = _scene_centre(rec, protocol)
+        centre = scene_centre(rec, protocol)
         origin = np.broadcast_to(centre, (len(target), 2)).copy()
         flip = np.ones((len(target), 2))
         rel = p - centre

@@ -7,14 +7,27 @@ from dataclasses import asdict, dataclass, field
 from trajpred.data.recording import AGENT_CLASSES
 from trajpred.errors import ConfigError
 
-#: Scene centres p0 (metres, recording frame) by (source, locationId), from MTP-GO.
-SCENE_CENTRES: dict[tuple[str, int], tuple[float, float]] = {
-    ("round", 0): (80.976, -46.940),
-    ("ind", 4): (47.412, -28.838),
-    ("ind", 1): (55.721, -32.748),  # inD recordings 07-17
-    ("ind", 2): (143.255, -57.912),  # inD recordings 00-06
-    ("ind", 3): (40.080, -25.417),  # inD recordings 30-32
-}
+#: Scene centres p0 (metres, recording frame), from MTP-GO. rounD by locationId;
+#: inD by recording number, since the published table is per recording range.
+ROUND_CENTRES: dict[int, tuple[float, float]] = {0: (80.976, -46.940)}
+IND_CENTRES: tuple[tuple[range, tuple[float, float]], ...] = (
+    (range(0, 7), (143.255, -57.912)),
+    (range(7, 18), (55.721, -32.748)),
+    (range(18, 30), (47.412, -28.838)),
+    (range(30, 33), (40.080, -25.417)),
+)
+
+
+def known_scene_centre(source: str, location: int, name: str) -> tuple[float, float] | None:
+    """MTP-GO's p0 for a rounD location or an inD recording, None when unknown."""
+    if source == "round":
+        return ROUND_CENTRES.get(location)
+    if source == "ind" and name.isdigit():
+        for recordings, centre in IND_CENTRES:
+            if int(name) in recordings:
+                return centre
+    return None
+
 
 SOURCES = ("highd", "round", "ind", "interaction")
 
@@ -44,7 +57,7 @@ class Protocol:
             one split's blocks, so no frame is seen by two splits.
         split_seed: seed of that assignment.
         scene_centre: p0 override (x, y) for round/ind/interaction; None looks
-            it up in :data:`SCENE_CENTRES`, falling back to the mean position of
+            it up with :func:`known_scene_centre`, falling back to the mean position of
             the recording.
     """
 
