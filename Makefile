@@ -2,7 +2,7 @@
 PYTHON ?= python
 DATASETS ?= sim_highway,sim_round
 SEEDS ?= 0
-PRESET ?= quick
+PRESET ?= sweep
 OUT ?= outputs
 # Extra Hydra overrides for every sweep job, e.g. OVERRIDES='trainer=gpu'
 OVERRIDES ?=

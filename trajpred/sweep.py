@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("table", choices=("table1", "table2"))
     parser.add_argument("--datasets", default="sim_highway,sim_round")
     parser.add_argument("--seeds", default="0")
-    parser.add_argument("--preset", default="quick")
+    parser.add_argument("--preset", default="sweep")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 4),
                         help="parallel jobs (Hydra joblib launcher); each trains on its own cores")

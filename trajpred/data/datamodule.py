@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -95,7 +96,9 @@ class TrajectoryDataModule(L.LightningDataModule):
         sim = dict(self.simulation)
         scene = sim.pop("scene")
         out = self.cache_dir / "sim" / f"{scene}-seed{sim.get('seed', 0)}"
-        simulate_recordings(scene, out, **sim)
+        start = time.perf_counter()
+        paths = simulate_recordings(scene, out, **sim)
+        print(f"{scene}: {len(paths)} simulated recordings in {out} ({time.perf_counter() - start:.1f} s)", flush=True)
         return out
 
     def prepare_data(self) -> dict:

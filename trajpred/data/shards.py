@@ -18,6 +18,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -119,6 +120,7 @@ def build_dataset(
     digest = inputs_hash(raw_dir, recordings, protocol)
     manifest = read_manifest(out_dir)
     if manifest is not None and manifest.get("hash") == digest:
+        log(f"up-to-date dataset {out_dir}: " + ", ".join(f"{s} {manifest['counts'][s]}" for s in SPLITS) + " samples")
         return manifest
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     # Parallel sweep jobs may prepare the same dataset: one builds, the others wait and reuse.
@@ -134,6 +136,7 @@ def build_dataset(
 def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path, digest: str, workers: int,
            shard_size: int, log) -> dict:
 
+    start = time.perf_counter()
     jobs = [(read, name, i, protocol) for i, name in enumerate(recordings)]
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
@@ -172,6 +175,6 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    log(f"preprocessed {len(recordings)} recordings -> {out_dir}: "
+    log(f"preprocessed {len(recordings)} recordings in {time.perf_counter() - start:.1f} s -> {out_dir}: "
         + ", ".join(f"{s} {counts[s]}" for s in SPLITS) + " samples")
     return manifest
