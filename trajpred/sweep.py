@@ -41,6 +41,7 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
         f"seed={','.join(str(s) for s in seeds)}",
         f"preset={preset}",
         "skip_if_done=true",
+        "trainer.enable_progress_bar=false",  # sweep logs stay readable
         f"hydra.sweep.dir={out}",
         "hydra.sweep.subdir=${data.name}/${row}/seed${seed}",
     ]
