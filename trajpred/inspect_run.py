@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -28,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch_geometric.data import Batch, Data
 
 import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
+from trajpred.atomic import write_atomic  # noqa: F401  (re-exported for export/plot)
 from trajpred.errors import TrajpredError
 from trajpred.models.prediction import Prediction
 
@@ -261,17 +261,3 @@ def model_label(cfg: DictConfig, record: dict) -> str:
     if label:
         return str(label)
     return str(cfg.model.get("_target_", "model")).rsplit(".", 1)[-1]
-
-
-def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

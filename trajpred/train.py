@@ -11,10 +11,8 @@ Every run directory (Hydra's output dir) ends up holding:
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-import tempfile
 import traceback
 from pathlib import Path
 
@@ -27,18 +25,11 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
+from trajpred.atomic import write_json_atomic
 from trajpred.errors import TrajpredError
 
 METRIC_NAMES = ("ADE", "FDE", "MR", "APDE", "ANLL", "FNLL")
 REPO_ROOT = Path(__file__).resolve().parents[1]
-
-
-def write_json_atomic(path: Path, payload: dict) -> None:
-    """Write JSON via a temporary file and rename, so readers never see half a file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-    os.replace(tmp, path)
 
 
 def git_commit() -> str | None:

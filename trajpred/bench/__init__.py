@@ -5,12 +5,10 @@ repeated timings, resident-memory high-water marks, atomic JSON results.
 """
 from __future__ import annotations
 
-import json
 import os
 import platform
 import re
 import statistics
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -112,24 +110,3 @@ class PeakRSS:
         peak = _status_kib("VmHWM")
         if self._reset and peak is not None and self._start is not None:
             self.mib = max(peak - self._start, 0) / 1024.0
-
-
-def write_json_atomic(path: str | Path, obj: object) -> Path:
-    """Write ``obj`` as JSON to ``path`` via a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2, sort_keys=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path

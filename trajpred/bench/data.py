@@ -43,7 +43,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from trajpred.bench import CONF, machine_info, machine_line, write_json_atomic
+from trajpred.atomic import write_json_atomic
+from trajpred.bench import CONF, machine_info, machine_line
 from trajpred.bench.table import Column, render
 from trajpred.data.preprocess import downsample_factor, preprocess_recording, scene_centre
 from trajpred.data.protocol import Protocol

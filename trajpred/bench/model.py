@@ -57,7 +57,8 @@ from pathlib import Path
 
 import torch
 
-from trajpred.bench import CONF, PeakRSS, machine_info, machine_line, median_time, write_json_atomic
+from trajpred.atomic import write_json_atomic
+from trajpred.bench import CONF, PeakRSS, machine_info, machine_line, median_time
 from trajpred.bench.table import Column, render
 
 ENCODERS = ("mixed", "single")

@@ -21,10 +21,10 @@ Conventions (stated under every rendered table as well):
 """
 from __future__ import annotations
 
+from trajpred.atomic import write_text_atomic
+
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Optional, Sequence
@@ -573,24 +573,6 @@ def render_csv(table: Table) -> str:
     return table_frame(table).to_csv(index=False)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temp file + ``os.replace``.
-
-    A reader (or a crash) never sees a half-written table.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_table(table: Table, out_dir: Path) -> list[Path]:
     """Write ``<name>.md``, ``<name>.tex`` and ``<name>.csv`` into ``out_dir``."""
     outputs = {
@@ -599,5 +581,5 @@ def write_table(table: Table, out_dir: Path) -> list[Path]:
         out_dir / f"{table.name}.csv": render_csv(table),
     }
     for path, text in outputs.items():
-        atomic_write_text(path, text)
+        write_text_atomic(path, text)
     return list(outputs)
