@@ -33,7 +33,7 @@ from trajpred.data.simulate.levelx_writer import (
     HIGHD_RECORDING_META_COLUMNS,
     HIGHD_TRACKS_COLUMNS,
     HIGHD_TRACKS_META_COLUMNS,
-    write_table,
+    write_recording,
 )
 from trajpred.data.simulate import sumo_tools
 from trajpred.data.simulate.sumo_tools import SimulationError, simulation_args
@@ -376,10 +376,6 @@ def simulate_recording(
     tracks, meta = convert(raw, network, cfg, warmup_steps=warmup_steps, num_frames=num_frames)
     if len(meta["id"]) == 0:
         raise SimulationError(f"highway recording {name}: no vehicle crossed the section in {duration_s} s")
-    out = out_dir / f"{name}_tracks.csv"
-    write_table(out, columns=HIGHD_TRACKS_COLUMNS, data=tracks, formats=HIGHD_FORMATS)
-    write_table(out_dir / f"{name}_tracksMeta.csv", columns=HIGHD_TRACKS_META_COLUMNS, data=meta,
-                formats=HIGHD_FORMATS)  # fmt: skip
-    write_table(out_dir / f"{name}_recordingMeta.csv", columns=HIGHD_RECORDING_META_COLUMNS,
-                data=recording_meta(recording, network, tracks, meta), formats=HIGHD_FORMATS)  # fmt: skip
-    return out
+    columns = (HIGHD_TRACKS_COLUMNS, HIGHD_TRACKS_META_COLUMNS, HIGHD_RECORDING_META_COLUMNS)
+    return write_recording(out_dir, name, columns=columns, tracks=tracks, meta=meta,
+                           recording_meta=recording_meta(recording, network, tracks, meta), formats=HIGHD_FORMATS)

@@ -117,3 +117,27 @@ def write_table(
     body = "\n".join(map(template.__mod__, zip(*lists)))
     text = ",".join(columns) + "\n" + (body + "\n" if body else "")
     path.write_text(text, encoding="ascii", newline="\n")
+
+
+def write_recording(
+    out_dir: Path,
+    name: str,
+    *,
+    columns: tuple[Sequence[str], Sequence[str], Sequence[str]],
+    tracks: Mapping[str, np.ndarray | Sequence[object]],
+    meta: Mapping[str, np.ndarray | Sequence[object]],
+    recording_meta: Mapping[str, np.ndarray | Sequence[object]],
+    formats: Mapping[str, str],
+) -> Path:
+    """Write one levelX recording's three files; returns the ``XX_tracks.csv`` path.
+
+    Args:
+        columns: headers of tracks, tracksMeta and recordingMeta, in that order.
+    """
+    tracks_columns, meta_columns, recording_columns = columns
+    out = out_dir / f"{name}_tracks.csv"
+    write_table(out, columns=tracks_columns, data=tracks, formats=formats)
+    write_table(out_dir / f"{name}_tracksMeta.csv", columns=meta_columns, data=meta, formats=formats)
+    write_table(out_dir / f"{name}_recordingMeta.csv", columns=recording_columns, data=recording_meta,
+                formats=formats)  # fmt: skip
+    return out

@@ -31,7 +31,7 @@ from trajpred.data.simulate.levelx_writer import (
     ROUND_RECORDING_META_COLUMNS,
     ROUND_TRACKS_COLUMNS,
     ROUND_TRACKS_META_COLUMNS,
-    write_table,
+    write_recording,
 )
 from trajpred.data.simulate import sumo_tools
 from trajpred.data.simulate.sumo_tools import SimulationError, simulation_args
@@ -385,10 +385,6 @@ def simulate_recording(
     tracks, meta = convert(raw, network, recording=recording, warmup_steps=warmup_steps, num_frames=num_frames)
     if len(meta["trackId"]) == 0:
         raise SimulationError(f"roundabout recording {name}: nobody entered the scene in {duration_s} s")
-    out = out_dir / f"{name}_tracks.csv"
-    write_table(out, columns=ROUND_TRACKS_COLUMNS, data=tracks, formats=ROUND_FORMATS)
-    write_table(out_dir / f"{name}_tracksMeta.csv", columns=ROUND_TRACKS_META_COLUMNS, data=meta,
-                formats=ROUND_FORMATS)  # fmt: skip
-    write_table(out_dir / f"{name}_recordingMeta.csv", columns=ROUND_RECORDING_META_COLUMNS,
-                data=recording_meta(recording, tracks, meta), formats=ROUND_FORMATS)  # fmt: skip
-    return out
+    columns = (ROUND_TRACKS_COLUMNS, ROUND_TRACKS_META_COLUMNS, ROUND_RECORDING_META_COLUMNS)
+    return write_recording(out_dir, name, columns=columns, tracks=tracks, meta=meta,
+                           recording_meta=recording_meta(recording, tracks, meta), formats=ROUND_FORMATS)
