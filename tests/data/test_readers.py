@@ -18,7 +18,7 @@ from trajpred.data.readers import (
     read_recording_meta,
     read_tracks_meta,
 )
-from trajpred.data.readers.interaction import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH
+from trajpred.data.recording import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH
 from trajpred.data.readers.levelx import (
     DRONE_RECORDING_META_HEADER,
     DRONE_TRACKS_HEADER,

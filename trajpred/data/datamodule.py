@@ -29,6 +29,8 @@ class TrajectoryDataModule(L.LightningDataModule):
         name: dataset name used in tables and cache paths (``sim_highway``, ``highd`` ...).
         source: raw format: ``highd``, ``round``, ``ind`` or ``interaction``.
         raw_dir: directory of the real recordings; None for simulated data.
+        scene: a sub-folder of ``raw_dir`` to read (ETH/UCY: the held-out
+            scene, whose ``train/``, ``val/``, ``test/`` give the splits).
         simulation: ``{scene, num_recordings, duration_s, seed}`` for the
             SUMO-generated default; None for real data.
         recordings: recording names to use (e.g. rounD ``["09", ..., "23"]``);
@@ -47,6 +49,7 @@ class TrajectoryDataModule(L.LightningDataModule):
         name: str,
         source: str,
         raw_dir: str | None = None,
+        scene: str | None = None,
         simulation: Mapping | None = None,
         recordings: Sequence[str] | None = None,
         batch_size: int = 128,
@@ -66,6 +69,7 @@ class TrajectoryDataModule(L.LightningDataModule):
             raise ConfigError(f"data={name}: set data.raw_dir=/path/to/{source} recordings (or ${name.upper()}_DIR)")
         self.name = name
         self.raw_dir = None if raw_dir is None else Path(os.path.expanduser(str(raw_dir)))
+        self.scene = None if scene is None else str(scene)
         self.simulation = None if simulation is None else dict(simulation)
         self.recordings = None if recordings is None else [str(r) for r in recordings]
         self.batch_size = batch_size
@@ -90,7 +94,13 @@ class TrajectoryDataModule(L.LightningDataModule):
         if self.raw_dir is not None:
             if not self.raw_dir.is_dir():
                 raise DataError(f"data.raw_dir={self.raw_dir}: no such directory (expected the {self.protocol.source} recordings)")
-            return self.raw_dir
+            if self.scene is None:
+                return self.raw_dir
+            scene_dir = self.raw_dir / self.scene
+            if not scene_dir.is_dir():
+                found = ", ".join(sorted(p.name for p in self.raw_dir.iterdir() if p.is_dir())) or "none"
+                raise DataError(f"data.scene={self.scene}: no folder {scene_dir}; scene folders there: {found}")
+            return scene_dir
         from trajpred.data.simulate import simulate_recordings
 
         sim = dict(self.simulation)

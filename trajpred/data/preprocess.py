@@ -8,6 +8,9 @@ Array layout of the result (S samples, N = 1 + max_neighbours node slots, L =
 obs_len + pred_len steps); node slot 0 is the target, empty slots have
 ``node_valid == False``:
 
+``protocol.windows == "scene"`` makes N the largest number of agents in one
+window of the recording instead.
+
 - ``feat``   [S, N, L, 9] float32: x, y, vx, vy, ax, ay, heading, ctx0, ctx1
 - ``present`` [S, N, L] bool
 - ``static`` [S, N, 8] float32: class one-hot, width, length
@@ -93,7 +96,17 @@ def _empty(protocol: Protocol) -> dict[str, np.ndarray]:
     }
 
 
-def _windows(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray, last: np.ndarray):
+def _split_of_windows(rec: Recording, protocol: Protocol, f0: np.ndarray, span: int,
+                      t_first: int, t_last: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which windows are leak-free and their split: the recording's own, else by time blocks."""
+    if rec.split is not None:
+        return np.ones(len(f0), dtype=bool), np.full(len(f0), SPLITS.index(rec.split), dtype=np.int8)
+    split, run = split_of_frames(t_first, t_last, protocol)
+    ok = run[f0 - t_first] == run[f0 + span - t_first]
+    return ok, split[f0 - t_first]
+
+
+def _target_windows(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray, last: np.ndarray):
     """Target track and first frame of every window, plus its split."""
     agents = rec.agents
     is_target = agents["cls"].isin(protocol.target_classes).to_numpy()
@@ -106,11 +119,71 @@ def _windows(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray,
     track = np.repeat(np.arange(len(agents)), n_win)
     offset = np.arange(n_win.sum()) - np.repeat(np.cumsum(n_win) - n_win, n_win)
     f0 = first[track] + offset * stride[track]
+    ok, split = _split_of_windows(rec, protocol, f0, span, int(first.min()), int(last.max()))
+    return track[ok], f0[ok], split[ok]
 
-    t_first, t_last = int(first.min()), int(last.max())
-    split, run = split_of_frames(t_first, t_last, protocol)
-    ok = run[f0 - t_first] == run[f0 + span - t_first]
-    return track[ok], f0[ok], split[f0[ok] - t_first]
+
+def _target_nodes(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray, last: np.ndarray,
+                  pos: np.ndarray, start: np.ndarray, has_rows: np.ndarray):
+    """MTP-GO samples: node slots [S, 1 + max_neighbours] (target, then nearest neighbours; -1 empty)."""
+    target, f0, split = _target_windows(rec, protocol, factor, first, last)
+    if len(target) == 0:
+        return np.zeros((0, 1 + protocol.max_neighbours), np.int64), f0, split
+    tr = rec.tracks
+    track_col = tr["track"].to_numpy()
+    frame_col = tr["frame"].to_numpy()
+    direction = rec.agents["driving_direction"].to_numpy()
+    # Neighbours: agents present at the last observed frame, nearest first.
+    t_first = int(first[has_rows].min())
+    fo = f0 + factor * (protocol.obs_len - 1)
+    order = np.lexsort((track_col, frame_col))
+    frames_sorted = frame_col[order]
+    n_frames = int(frame_col.max()) - t_first + 1
+    fptr = np.searchsorted(frames_sorted, np.arange(t_first, t_first + n_frames + 1))
+    per_frame = np.diff(fptr)
+    width_cap = int(per_frame.max())
+    slot = np.arange(width_cap)
+    cand_rows = fptr[fo - t_first, None] + slot[None, :]  # [S, M] index into `order`
+    cand_ok = slot[None, :] < per_frame[fo - t_first, None]
+    cand_rows = order[np.where(cand_ok, cand_rows, 0)]
+    cand_track = np.where(cand_ok, track_col[cand_rows], -1)
+    target_row = start[target] + fo - first[target]
+    dist = np.linalg.norm(pos[cand_rows] - pos[target_row, None, :], axis=-1)
+    keep = cand_ok & (cand_track != target[:, None]) & (dist <= protocol.radius)
+    if protocol.same_direction:
+        keep &= direction[np.maximum(cand_track, 0)] == direction[target, None]
+    dist = np.where(keep, dist, np.inf)
+    k = min(protocol.max_neighbours, width_cap)
+    nearest = np.argsort(dist, axis=1, kind="stable")[:, :k]
+    nb_track = np.take_along_axis(cand_track, nearest, 1)
+    nb_ok = np.isfinite(np.take_along_axis(dist, nearest, 1))
+    nodes = np.full((len(target), 1 + protocol.max_neighbours), -1, dtype=np.int64)
+    nodes[:, 0] = target
+    nodes[:, 1 : 1 + k] = np.where(nb_ok, nb_track, -1)
+    return nodes, f0, split
+
+
+def _scene_nodes(rec: Recording, protocol: Protocol, factor: int, first: np.ndarray, last: np.ndarray,
+                 has_rows: np.ndarray):
+    """Social-GAN samples: every window start at ``stride``, nodes = agents present in all its steps.
+
+    Node slots [S, max agents of a window] in track order (-1 empty); windows
+    with fewer than ``min_agents`` agents are dropped.
+    """
+    span = factor * (protocol.window_len - 1)
+    t_first, t_last = int(first[has_rows].min()), int(last[has_rows].max())
+    f0 = np.arange(t_first, t_last - span + 1, protocol.stride, dtype=np.int64)
+    eligible = has_rows & rec.agents["cls"].isin(protocol.target_classes).to_numpy()
+    inside = eligible[None, :] & (first[None, :] <= f0[:, None]) & (last[None, :] >= f0[:, None] + span)  # [S, A]
+    count = inside.sum(axis=1)
+    ok, split = _split_of_windows(rec, protocol, f0, span, t_first, t_last)
+    ok &= count >= protocol.min_agents
+    inside, count, f0, split = inside[ok], count[ok], f0[ok], split[ok]
+    width = int(count.max()) if len(count) else 1
+    # Stable sort puts each window's agents first, in track order.
+    agent = np.argsort(~inside, axis=1, kind="stable")[:, :width]
+    nodes = np.where(np.arange(width)[None, :] < count[:, None], agent, -1).astype(np.int64)
+    return nodes, f0, split
 
 
 def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) -> dict[str, np.ndarray]:
@@ -138,10 +211,6 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
 
     if len(tr) == 0:
         return _empty(protocol)
-    target, f0, split = _windows(rec, protocol, factor, first, last)
-    if len(target) == 0:
-        return _empty(protocol)
-
     agents = rec.agents
     direction = agents["driving_direction"].to_numpy()
     length_m = agents["length"].to_numpy(np.float64)
@@ -150,35 +219,13 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
         # MTP-GO works with the front centre of each vehicle.
         ahead = np.where(direction[track_col] == 1, -1.0, 1.0)
         pos[:, 0] += ahead * 0.5 * length_m[track_col]
-
-    # Neighbours: agents present at the last observed frame, nearest first.
-    t_first = int(first[has_rows].min())
-    fo = f0 + factor * (protocol.obs_len - 1)
-    order = np.lexsort((track_col, frame_col))
-    frames_sorted = frame_col[order]
-    n_frames = int(frame_col.max()) - t_first + 1
-    fptr = np.searchsorted(frames_sorted, np.arange(t_first, t_first + n_frames + 1))
-    per_frame = np.diff(fptr)
-    width_cap = int(per_frame.max())
-    slot = np.arange(width_cap)
-    cand_rows = fptr[fo - t_first, None] + slot[None, :]  # [S, M] index into `order`
-    cand_ok = slot[None, :] < per_frame[fo - t_first, None]
-    cand_rows = order[np.where(cand_ok, cand_rows, 0)]
-    cand_track = np.where(cand_ok, track_col[cand_rows], -1)
-    target_row = start[target] + fo - first[target]
-    dist = np.linalg.norm(pos[cand_rows] - pos[target_row, None, :], axis=-1)
-    keep = cand_ok & (cand_track != target[:, None]) & (dist <= protocol.radius)
-    if protocol.same_direction:
-        keep &= direction[np.maximum(cand_track, 0)] == direction[target, None]
-    dist = np.where(keep, dist, np.inf)
-    k = min(protocol.max_neighbours, width_cap)
-    nearest = np.argsort(dist, axis=1, kind="stable")[:, :k]
-    nb_track = np.take_along_axis(cand_track, nearest, 1)
-    nb_ok = np.isfinite(np.take_along_axis(dist, nearest, 1))
-    n_slots = 1 + protocol.max_neighbours
-    nodes = np.full((len(target), n_slots), -1, dtype=np.int64)
-    nodes[:, 0] = target
-    nodes[:, 1 : 1 + k] = np.where(nb_ok, nb_track, -1)
+    if protocol.windows == "scene":
+        nodes, f0, split = _scene_nodes(rec, protocol, factor, first, last, has_rows)
+    else:
+        nodes, f0, split = _target_nodes(rec, protocol, factor, first, last, pos, start, has_rows)
+    if len(f0) == 0:
+        return _empty(protocol)
+    target = nodes[:, 0]
     node_valid = nodes >= 0
 
     # Gather every node at every window step.
@@ -207,6 +254,13 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
             ctx0[on], ctx1[on] = in_lane, across
         ctx0 *= flip[:, None, None, 1]
         ctx1 *= flip[:, None, None, 1]
+    elif rec.source == "eth_ucy":
+        # No map: each scene is framed on its agents' mean last observed position.
+        last_obs = np.where(present[:, :, protocol.obs_len - 1, None], p[:, :, protocol.obs_len - 1], 0.0)
+        origin = last_obs.sum(axis=1) / present[:, :, protocol.obs_len - 1].sum(axis=1, keepdims=True)
+        flip = np.ones((len(target), 2))
+        ctx0 = np.zeros(p.shape[:-1])
+        ctx1 = np.zeros(p.shape[:-1])
     else:
         centre = scene_centre(rec, protocol)
         origin = np.broadcast_to(centre, (len(target), 2)).copy()

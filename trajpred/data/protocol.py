@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+from trajpred.data.readers import SOURCES
 from trajpred.data.recording import AGENT_CLASSES
 from trajpred.errors import ConfigError
 
@@ -29,7 +30,9 @@ def known_scene_centre(source: str, location: int, name: str) -> tuple[float, fl
     return None
 
 
-SOURCES = ("highd", "round", "ind", "interaction")
+#: How windows become samples: MTP-GO's one target + nearest neighbours, or
+#: Social GAN's whole scene (every agent present in the whole window).
+WINDOW_MODES = ("target", "scene")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,13 @@ class Protocol:
         scene_centre: p0 override (x, y) for round/ind/interaction; None looks
             it up with :func:`known_scene_centre`, falling back to the mean position of
             the recording.
+        windows: ``"target"`` (MTP-GO): one sample per target agent and
+            window, with its ``max_neighbours`` nearest neighbours within
+            ``radius``. ``"scene"`` (Social GAN): one sample per window, holding
+            every agent of ``target_classes`` present in all its steps (the
+            nodes in track order; ``max_neighbours`` and ``radius`` unused).
+        min_agents: ``"scene"`` windows with fewer agents are dropped (Social
+            GAN keeps windows with at least 2).
     """
 
     source: str
@@ -75,6 +85,8 @@ class Protocol:
     split_blocks: int = 10
     split_seed: int = 1234
     scene_centre: tuple[float, float] | None = field(default=None)
+    windows: str = "target"
+    min_agents: int = 1
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ConfigError:
@@ -82,7 +94,9 @@ class Protocol:
 
         if self.source not in SOURCES:
             raise bad("source", f"one of {', '.join(SOURCES)}")
-        for name in ("obs_len", "pred_len", "max_neighbours", "stride", "split_blocks"):
+        if self.windows not in WINDOW_MODES:
+            raise bad("windows", f"one of {', '.join(WINDOW_MODES)}")
+        for name in ("obs_len", "pred_len", "max_neighbours", "stride", "split_blocks", "min_agents"):
             if int(getattr(self, name)) < 1:
                 raise bad(name, "a positive integer")
         if self.keep_stride < 0:

@@ -33,6 +33,10 @@ CLASS_ALIASES: dict[str, str] = {
     "pedestrian/bicycle": "pedestrian",
 }
 
+#: Size given to pedestrians, whose files (INTERACTION, ETH/UCY) do not size them (m).
+PEDESTRIAN_WIDTH = 0.5
+PEDESTRIAN_LENGTH = 0.5
+
 #: Columns of :attr:`Recording.tracks`, in order, with dtypes.
 TRACK_COLUMNS: dict[str, str] = {
     "track": "int64",  # dense agent index 0..n_agents-1 (row of Recording.agents)
@@ -65,7 +69,7 @@ class Recording:
     """One recording in canonical form.
 
     Args:
-        source: ``"highd"``, ``"round"``, ``"ind"`` or ``"interaction"``.
+        source: ``"highd"``, ``"round"``, ``"ind"``, ``"interaction"`` or ``"eth_ucy"``.
         name: recording name as in the file names (``"01"``, ``"DR_USA_Roundabout_FT/000"``).
         frame_rate: frames per second, as stated by the source (validated
             against the frame numbers / timestamps by the reader).
@@ -79,6 +83,9 @@ class Recording:
             markings (ascending), same frame as ``tracks``.
         lower_lane_markings: highD only: likewise for the lower carriageway.
         path: file the tracks were read from (for error messages).
+        split: ``"train"``, ``"val"`` or ``"test"`` where the source fixes
+            the split per file (ETH/UCY's leave-one-scene-out folders); None
+            splits the recording by time (DESIGN §2).
     """
 
     source: str
@@ -90,6 +97,7 @@ class Recording:
     upper_lane_markings: np.ndarray | None = None
     lower_lane_markings: np.ndarray | None = None
     path: str = ""
+    split: str | None = None
 
     @property
     def num_agents(self) -> int:

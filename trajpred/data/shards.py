@@ -33,14 +33,16 @@ from trajpred.errors import DataError
 #: Bump when preprocessing output changes meaning, so old caches rebuild.
 PREPROCESS_VERSION = 1
 MANIFEST = "manifest.json"
+#: Raw files whose change rebuilds a dataset: levelX / INTERACTION CSVs, ETH/UCY text files.
+RAW_SUFFIXES = (".csv", ".txt")
 
 
 def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) -> str:
-    """Hash of the settings and of every raw CSV's name, size and mtime."""
+    """Hash of the settings and of every raw data file's name, size and mtime."""
     h = hashlib.sha256()
     h.update(json.dumps({"v": PREPROCESS_VERSION, "protocol": protocol.to_dict(), "recordings": list(recordings)},
                         sort_keys=True).encode())
-    for path in sorted(raw_dir.rglob("*.csv")):
+    for path in sorted(p for p in raw_dir.rglob("*") if p.suffix in RAW_SUFFIXES):
         st = path.stat()
         h.update(f"{path.relative_to(raw_dir)}:{st.st_size}:{st.st_mtime_ns}\n".encode())
     return h.hexdigest()
@@ -70,8 +72,22 @@ def pack(arrays: dict[str, np.ndarray], obs_len: int) -> dict[str, torch.Tensor]
     }
 
 
+#: Arrays of :func:`~trajpred.data.preprocess.preprocess_recording` with a node-slot axis (axis 1).
+NODE_ARRAYS = ("feat", "present", "static", "node_valid")
+
+
 def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    """Concatenate recordings' arrays, padding node slots to the widest (scene windows differ)."""
+    width = max(p["node_valid"].shape[1] for p in parts)
+
+    def padded(key: str, a: np.ndarray) -> np.ndarray:
+        if key not in NODE_ARRAYS or a.shape[1] == width:
+            return a
+        pad = [(0, 0)] * a.ndim
+        pad[1] = (0, width - a.shape[1])
+        return np.pad(a, pad)  # zeros: empty slots, node_valid False
+
+    return {k: np.concatenate([padded(k, p[k]) for p in parts]) for k in parts[0]}
 
 
 def _select(arrays: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, np.ndarray]:

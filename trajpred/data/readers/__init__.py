@@ -1,7 +1,8 @@
 """Raw dataset readers: dataset files -> canonical :class:`~trajpred.data.recording.Recording`.
 
 Sources: ``"highd"``, ``"round"``, ``"ind"`` (levelXdata, :mod:`.levelx`) and
-``"interaction"`` (:mod:`.interaction`). Every problem with the files raises a
+``"interaction"`` (:mod:`.interaction`) and ``"eth_ucy"`` (:mod:`.eth_ucy`, one
+held-out scene folder). Every problem with the files raises a
 one-line :class:`~trajpred.errors.DataError` naming file, column and line.
 
 Typical use::
@@ -17,16 +18,17 @@ from pathlib import Path
 from trajpred.data.recording import Recording
 from trajpred.errors import DataError
 
-from . import interaction, levelx
+from . import eth_ucy, interaction, levelx
 from .levelx import LEVELX_SOURCES, read_recording_meta, read_tracks_meta
 
 #: Valid ``source`` arguments.
-SOURCES: tuple[str, ...] = (*LEVELX_SOURCES, "interaction")
+SOURCES: tuple[str, ...] = (*LEVELX_SOURCES, "interaction", "eth_ucy")
 
 #: File each source's recordings are discovered by (for messages).
 _PATTERNS: dict[str, str] = {
     **{s: "XX_tracks.csv (with XX_tracksMeta.csv and XX_recordingMeta.csv)" for s in LEVELX_SOURCES},
     "interaction": "vehicle_tracks_XXX.csv (searched recursively)",
+    "eth_ucy": "train/*.txt, val/*.txt and test/*.txt ('frame ped x y' rows)",
 }
 
 __all__ = [
@@ -59,7 +61,8 @@ def list_recordings(source: str, raw_dir: str | Path, ids: Sequence[str] | None 
             ``id`` (``"DR_USA_Roundabout_FT"``).
 
     Returns:
-        Sorted names: levelX ``"01"``; INTERACTION ``"<folder>/000"`` or ``"000"``.
+        Sorted names: levelX ``"01"``; INTERACTION ``"<folder>/000"`` or ``"000"``;
+        ETH/UCY ``"test/biwi_eth"``.
 
     Raises:
         DataError: unknown source; the folder missing; no recordings there; a
@@ -70,7 +73,8 @@ def list_recordings(source: str, raw_dir: str | Path, ids: Sequence[str] | None 
     pattern = _PATTERNS[key]
     if not raw.is_dir():
         raise DataError(f"{key} raw data directory {raw} does not exist; expected a folder with {pattern}")
-    names = interaction.discover(raw) if key == "interaction" else levelx.discover(raw)
+    discover = {"interaction": interaction.discover, "eth_ucy": eth_ucy.discover}.get(key, levelx.discover)
+    names = discover(raw)
     if not names:
         raise DataError(f"no {key} recordings in {raw}: expected files named {pattern}")
     if ids is None:
@@ -118,4 +122,6 @@ def read_recording(source: str, raw_dir: str | Path, name: str) -> Recording:
     key = _source(source)
     if key == "interaction":
         return interaction.read_interaction_recording(raw_dir, name)
+    if key == "eth_ucy":
+        return eth_ucy.read_eth_ucy_recording(raw_dir, name)
     return levelx.read_levelx_recording(key, raw_dir, name)

@@ -150,6 +150,55 @@ def per_track_gradient(values: np.ndarray, track: np.ndarray, dt: float) -> np.n
     return out
 
 
+def per_track_backward_difference(values: np.ndarray, track: np.ndarray, dt: float, *, skip: int = 1) -> np.ndarray:
+    """Causal time derivative within each track: ``(v[i] - v[i-1]) / dt``.
+
+    Reads only the row itself and the one before it, never a later row, so a
+    derived feature at step t depends on steps <= t only (central differences
+    read t+1: Trajectron-plus-plus issue #40). The first ``skip`` rows of each
+    track, where the difference would reach before the track's start (or, for
+    a second derivative, through a first row that had none), are 0.
+
+    Args:
+        values: [R] float64 signal, rows grouped by track with consecutive frames.
+        track: [R] int64 dense track index (sorted).
+        dt: seconds per frame.
+        skip: leading rows per track set to 0 (1 for a velocity, 2 for an
+            acceleration from backward-differenced velocities).
+
+    Returns:
+        [R] float64 derivative (units of ``values`` per second).
+    """
+    n = len(values)
+    out = np.zeros(n, dtype=np.float64)
+    if n == 0:
+        return out
+    start = np.flatnonzero(np.r_[True, track[1:] != track[:-1]])
+    rank = np.arange(n) - np.repeat(start, np.diff(np.r_[start, n]))  # row's position in its track
+    ok = rank >= skip
+    idx = np.flatnonzero(ok)
+    out[idx] = (values[idx] - values[idx - 1]) / dt
+    return out
+
+
+def velocity_heading(vx: np.ndarray, vy: np.ndarray, track: np.ndarray, *, causal: bool = False) -> np.ndarray:
+    """atan2(vy, vx); slow rows take the track's last moving heading, else 0.
+
+    Args:
+        vx, vy: [R] velocities, rows grouped by track with frames ascending.
+        track: [R] dense track index.
+        causal: if False, slow rows before a track's first moving row take that
+            first moving heading (a later row); if True they are 0, so heading
+            at a step reads no later step.
+    """
+    moving = np.hypot(vx, vy) >= MIN_HEADING_SPEED
+    heading = pd.Series(np.where(moving, np.arctan2(vy, vx), np.nan))
+    heading = heading.groupby(track).ffill()
+    if not causal:
+        heading = heading.groupby(track).bfill()
+    return heading.fillna(0.0).to_numpy()
+
+
 def tracks_frame(**columns: np.ndarray) -> pd.DataFrame:
     """Canonical ``Recording.tracks``: exactly :data:`TRACK_COLUMNS`, in order and dtype."""
     return pd.DataFrame(

@@ -28,11 +28,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from trajpred.data.recording import Recording
+from trajpred.data.recording import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH, Recording
 from trajpred.errors import DataError
 
 from .assemble import (
-    MIN_HEADING_SPEED,
     agents_frame,
     canonical_classes,
     per_track_gradient,
@@ -40,6 +39,7 @@ from .assemble import (
     sort_and_check_frames,
     track_spans,
     tracks_frame,
+    velocity_heading,
 )
 from .csvio import FIRST_DATA_LINE, read_table
 
@@ -52,9 +52,6 @@ PEDESTRIAN_HEADER: tuple[str, ...] = (
     "track_id", "frame_id", "timestamp_ms", "agent_type", "x", "y", "vx", "vy",
 )  # fmt: skip
 
-#: Size given to pedestrians / cyclists, which the files do not size (m).
-PEDESTRIAN_WIDTH = 0.5
-PEDESTRIAN_LENGTH = 0.5
 
 _VEHICLE_NAME = re.compile(r"^vehicle_tracks_(?P<stem>.+)\.csv$")
 
@@ -128,7 +125,7 @@ def read_interaction_recording(raw_dir: str | Path, name: str) -> Recording:
     pedestrian = rows["file"].to_numpy() == 1
     heading = rows["psi_rad"].to_numpy().copy()
     if pedestrian.any():
-        heading[pedestrian] = _velocity_heading(vx[pedestrian], vy[pedestrian], track[pedestrian])
+        heading[pedestrian] = velocity_heading(vx[pedestrian], vy[pedestrian], track[pedestrian])
 
     count, _, _ = track_spans(track, frame, len(track_ids))
     first_row = np.cumsum(count) - count  # every dense track has >= 1 row
@@ -251,15 +248,3 @@ def _infer_step_ms(rows: pd.DataFrame, track: np.ndarray, frame: np.ndarray, pat
             "fixed step per frame across all rows"
         )
     return step
-
-
-def _velocity_heading(vx: np.ndarray, vy: np.ndarray, track: np.ndarray) -> np.ndarray:
-    """atan2(vy, vx); slow rows take the track's last (else next) moving heading, else 0.
-
-    Rows must be grouped by track with frames ascending.
-    """
-    moving = np.hypot(vx, vy) >= MIN_HEADING_SPEED
-    heading = pd.Series(np.where(moving, np.arctan2(vy, vx), np.nan))
-    heading = heading.groupby(track).ffill()
-    heading = heading.groupby(track).bfill()
-    return heading.fillna(0.0).to_numpy()
