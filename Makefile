@@ -7,7 +7,16 @@ OUT ?= outputs
 # Extra Hydra overrides for every sweep job, e.g. OVERRIDES='trainer=gpu'
 OVERRIDES ?=
 
-.PHONY: install run test test-slow bench bench-data bench-model table1 table2 clean
+# ETH/UCY: the folder with one sub-folder per held-out scene (the shared copy when it is there).
+ETH_UCY_DIR ?= $(abspath $(wildcard ../shared/data/eth_ucy))
+export ETH_UCY_DIR
+ETHUCY_SEEDS ?= 0,1,2
+ETHUCY_PRESET ?= sweep
+JOBS ?= 2
+# PAPER=1 puts the published numbers beside ours
+PAPER_FLAG = $(if $(filter 1,$(PAPER)),--paper,)
+
+.PHONY: install run test test-slow bench bench-data bench-model table1 table2 ethucy clean
 
 # Install into the active environment unless trajpred is already importable from here.
 install:
@@ -36,6 +45,10 @@ table1: install
 
 table2: install
 	$(PYTHON) -m trajpred.sweep table2 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table2 $(OVERRIDES)
+
+ethucy: install
+	$(PYTHON) -m trajpred.sweep ethucy --seeds $(ETHUCY_SEEDS) --preset $(ETHUCY_PRESET) --jobs $(JOBS) \
+		--out $(OUT)/ethucy $(PAPER_FLAG) threads=1 $(OVERRIDES)
 
 clean:
 	rm -rf outputs multirun .pytest_cache

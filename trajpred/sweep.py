@@ -2,7 +2,9 @@
 
 Runs the table's experiments (``conf/experiment``) over datasets x seeds as one
 Hydra multirun into a fixed directory, one sub-directory per
-dataset/row/seed. Each job that finds its own finished record there returns at
+dataset/row/seed. ``ethucy`` runs the Table-1 rows on the five ETH/UCY
+leave-one-scene-out splits (``data=eth_ucy data.scene=...``; ``--datasets``
+is ignored) and prints the ETH/UCY table. Each job that finds its own finished record there returns at
 once (``skip_if_done``), so re-running after an interruption or a failed job
 runs only what is missing or failed. Then the table is printed and written.
 """
@@ -14,6 +16,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from trajpred.data.readers.eth_ucy import SCENES
+from trajpred.report import ethucy
 from trajpred.report.collect import collect_runs, status_of_runs
 from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
 from trajpred.report.tables import build_table, render_terminal, write_table
@@ -26,18 +30,27 @@ def experiments(table: str) -> dict[str, str]:
     conf = REPO / "conf" / "experiment"
     if table == "table2":
         rows = {row: row for row in TABLE2_ROWS}
+    elif table == "ethucy":
+        return experiments("table1")
     else:
         rows = {row: f"t1_{row}" for row in TABLE1_ROWS}
     return {row: exp for row, exp in rows.items() if (conf / f"{exp}.yaml").exists()}
 
 
+def data_grid(table: str, datasets: list[str]) -> list[str]:
+    """The sweep's data overrides: the datasets, or every ETH/UCY held-out scene."""
+    if table == "ethucy":
+        return ["data=eth_ucy", f"data.scene={','.join(SCENES)}"]
+    return [f"data={','.join(datasets)}"]
+
+
 def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: str, out: Path, jobs: int,
-                  extra: list[str]) -> list[str]:
-    exps = experiments(table)
+                  extra: list[str], rows: list[str] | None = None) -> list[str]:
+    exps = {r: e for r, e in experiments(table).items() if rows is None or r in rows}
     cmd = [
         sys.executable, str(REPO / "run.py"), "--multirun",
         f"experiment={','.join(exps.values())}",
-        f"data={','.join(datasets)}",
+        *data_grid(table, datasets),
         f"seed={','.join(str(s) for s in seeds)}",
         f"preset={preset}",
         "skip_if_done=true",
@@ -52,34 +65,50 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m trajpred.sweep", description=__doc__)
-    parser.add_argument("table", choices=("table1", "table2"))
+    parser.add_argument("table", choices=("table1", "table2", "ethucy"))
     parser.add_argument("--datasets", default="sim_highway,sim_round")
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--preset", default="sweep")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 4),
                         help="parallel jobs (Hydra joblib launcher); each trains on its own cores")
+    parser.add_argument("--rows", default=None, help="only these registry rows, e.g. seq2seq,proposed")
     parser.add_argument("--paper", action="store_true", help="print the paper's numbers beside ours")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
     args = parser.parse_intermixed_args(argv)
 
     datasets = [d for d in args.datasets.split(",") if d]
+    if args.table == "ethucy":
+        datasets = [ethucy.dataset_key(scene) for scene in SCENES]
     seeds = [int(s) for s in args.seeds.split(",") if s]
     out = (args.out or Path("outputs") / args.table).resolve()
     rows = experiments(args.table)
+    if args.rows:
+        wanted = [r for r in args.rows.split(",") if r]
+        unknown = sorted(set(wanted) - set(rows))
+        if unknown:
+            parser.error(f"--rows: unknown row(s) {', '.join(unknown)}; valid: {', '.join(rows)}")
+        rows = {r: e for r, e in rows.items() if r in wanted}
+    record_table = "table1" if args.table == "ethucy" else args.table
     done = status_of_runs([out]) if out.exists() else {}
-    todo = [(d, r, s) for d in datasets for r in rows for s in seeds if done.get((args.table, r, d, s)) != "ok"]
+    todo = [(d, r, s) for d in datasets for r in rows for s in seeds if done.get((record_table, r, d, s)) != "ok"]
     print(f"{args.table}: {len(rows) * len(datasets) * len(seeds) - len(todo)} runs finished, "
           f"{len(todo)} to run -> {out}", flush=True)
     if todo:
         cmd = sweep_command(table=args.table, datasets=datasets, seeds=seeds, preset=args.preset, out=out,
-                            jobs=args.jobs, extra=args.overrides)
+                            jobs=args.jobs, extra=args.overrides, rows=list(rows))
         proc = subprocess.run(cmd, cwd=REPO)
         if proc.returncode != 0:
             print(f"sweep exited with status {proc.returncode}; the table shows what finished", file=sys.stderr)
-    table = build_table(collect_runs([out]), args.table, datasets=datasets, paper=args.paper)
-    print(render_terminal(table))
-    for path in write_table(table, out):
+    if args.table == "ethucy":
+        rows_out = ethucy.build_rows(collect_runs([out]), paper=args.paper)
+        print(ethucy.render_markdown(rows_out))
+        written = ethucy.write(rows_out, out)
+    else:
+        table = build_table(collect_runs([out]), args.table, datasets=datasets, paper=args.paper)
+        print(render_terminal(table))
+        written = write_table(table, out)
+    for path in written:
         print(f"wrote {path}")
     return 0
 

@@ -1,4 +1,4 @@
-"""CLI: ``python -m trajpred.report table1|table2 [ROOTS...] [--out DIR] [--paper] [--datasets a,b]``.
+"""CLI: ``python -m trajpred.report table1|table2|ethucy [ROOTS...] [--out DIR] [--paper] [--datasets a,b]``.
 
 Prints the table to the terminal and writes ``<table>.md``, ``<table>.tex`` and
 ``<table>.csv`` into ``--out`` (default: the first root). Exit status 0 on
@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
+from trajpred.report import ethucy
 from trajpred.report.collect import collect_runs, find_metrics_files
 from trajpred.report.tables import TABLES, build_table, render_terminal, write_table
 
@@ -20,7 +21,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m trajpred.report",
         description="Rebuild the paper's Table 1 / Table 2 from run outputs (metrics.json).",
     )
-    parser.add_argument("table", choices=TABLES, help="which table to build")
+    parser.add_argument("table", choices=(*TABLES, ethucy.NAME),
+                        help="which table to build (ethucy: Table-1 rows on the 5 ETH/UCY splits)")
     parser.add_argument("roots", nargs="*", type=Path, default=[Path("outputs")],
                         help="directories searched recursively for metrics.json "
                              "(default: outputs/)")
@@ -49,6 +51,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not find_metrics_files(roots):
         print(f"no runs found: no metrics.json below {where}", file=sys.stderr)
         return 1
+    out_dir = args.out if args.out is not None else roots[0]
+    if args.table == ethucy.NAME:
+        rows = ethucy.build_rows(collect_runs(roots), paper=args.paper)
+        if not any(r.source == "ours" for r in rows):
+            print(f"no ETH/UCY Table-1 runs below {where}", file=sys.stderr)
+            return 1
+        sys.stdout.write(ethucy.render_markdown(rows, args.decimals))
+        print("wrote " + ", ".join(map(str, ethucy.write(rows, out_dir, args.decimals))))
+        return 0
     table = build_table(collect_runs(roots), args.table, datasets=datasets,
                         paper=args.paper, decimals=args.decimals)
     if not table.blocks:
@@ -58,7 +69,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 1
 
     sys.stdout.write(render_terminal(table))
-    out_dir = args.out if args.out is not None else roots[0]
     written = write_table(table, out_dir)
     print("wrote " + ", ".join(map(str, written)))
     return 0

@@ -153,7 +153,8 @@ def _frame_index(path: Path, frame_id: np.ndarray, lines: np.ndarray) -> np.ndar
         return np.zeros(len(frame_id), dtype=np.int64)
     diffs = np.diff(unique).astype(np.int64)
     values, counts = np.unique(diffs, return_counts=True)
-    step = int(values[np.argmax(counts)])
+    # The most common increment (ties: the larger, since a stray frame splits one step in two).
+    step = int(values[np.flatnonzero(counts == counts.max())[-1]])
     off = (frame_id - unique[0]) % step != 0
     if off.any():
         row = int(np.flatnonzero(off)[0])
