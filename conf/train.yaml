@@ -34,6 +34,7 @@ system:
   lr_decay: 1.0
   scored: all
   miss_threshold: 2.0
+  point_weight: 0.0  # after warm-up: Gaussian NLL + point_weight x point loss
 
 hydra:
   run:

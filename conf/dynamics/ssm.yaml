@@ -1,3 +1,4 @@
 # Linear state-space dynamics s' = A s + B u (eq. 3), Euler step; analytic EKF Jacobian.
 _target_: trajpred.models.dynamics.LinearSSMDynamics
 _partial_: true
+structure: free  # kinematic: A = [[0, I], [0, -D]], damping learned, stable step

@@ -7,3 +7,4 @@ heads: 4
 d_state: 10
 d_conv: 4
 expand: 4
+relative: false  # true: translation-invariant inputs (positions relative to the agent's last one, neighbour offsets on edges)

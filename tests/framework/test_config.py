@@ -55,6 +55,10 @@ def test_every_group_has_options():
 def test_data_options_instantiate(option, tmp_path):
     cfg = compose_with(tmp_path, f"data={option}", f"data.raw_dir={tmp_path}", "model=cv")
     dm = instantiate(cfg.data)
+    if option == "eth_ucy":  # Social GAN's protocol, one held-out scene per dataset name
+        assert dm.name == "eth_ucy_eth" and dm.scene == "eth"
+        assert (dm.protocol.obs_len, dm.protocol.pred_len, dm.protocol.windows) == (8, 12, "scene")
+        return
     assert dm.name == option and dm.protocol.obs_len in (10, 15) and dm.protocol.pred_len == 25
 
 

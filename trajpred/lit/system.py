@@ -34,6 +34,8 @@ class PredictionSystem(L.LightningModule):
         weight_decay: Adam weight decay.
         warmup_epochs: epochs of point loss before the NLL.
         warmup_loss: that point loss, ``"mse"`` or ``"huber"``.
+        point_weight: after the warm-up, Gaussian NLL + ``point_weight`` x
+            that point loss (0: the NLL alone).
         lr_decay: multiplicative learning-rate decay per epoch (1 = none).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
@@ -50,8 +52,12 @@ class PredictionSystem(L.LightningModule):
         lr_decay: float = 1.0,
         scored: str = "all",
         miss_threshold: float = 2.0,
+        point_weight: float = 0.0,
     ) -> None:
         super().__init__()
+        if not point_weight >= 0:
+            raise ConfigError(f"system.point_weight={point_weight}: expected a weight >= 0")
+        self.point_weight = float(point_weight)
         if scored not in ("all", "target"):
             raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
         if warmup_loss not in WARMUP_LOSSES:
@@ -75,7 +81,8 @@ class PredictionSystem(L.LightningModule):
 
     def _loss(self, pred: Prediction, batch) -> Tensor:
         warmup = self.current_epoch < self.warmup_epochs
-        return prediction_loss(pred, batch.y, batch.fut_mask, warmup=warmup, point_loss=self.warmup_loss)
+        return prediction_loss(pred, batch.y, batch.fut_mask, warmup=warmup, point_loss=self.warmup_loss,
+                               point_weight=self.point_weight)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

@@ -52,8 +52,10 @@ class _ControlDecoder(nn.Module):
         b3_init_scale: float,
         noise_init_std: float,
         q_floor: float,
+        stable: bool = False,
     ) -> None:
         super().__init__()
+        self.stable = bool(stable)
         if q_floor <= 0 or noise_init_std <= 0:
             raise ConfigError(f"decoder: q_floor ({q_floor}) and noise_init_std ({noise_init_std}) must be > 0")
         self.control_dim = control_dim
@@ -104,11 +106,20 @@ class _ControlDecoder(nn.Module):
         Returns:
             ``u_{t+1}`` [A, d_u].
         """
-        return u @ self.A3.T + self.g(s, u, s_ref, edge_index) @ self.B3.T
+        g = self.g(s, u, s_ref, edge_index)
+        if self.stable:
+            g = torch.tanh(g)
+        return u @ self.transition().T + g @ self.B3.T
+
+    def transition(self) -> Tensor:
+        """``A3`` [d_u, d_u]; with ``stable``, ``W / max(1, ||W||_2)``: spectral norm, hence radius, <= 1."""
+        if not self.stable:
+            return self.A3
+        return self.A3 / torch.clamp(torch.linalg.matrix_norm(self.A3, ord=2), min=1.0)
 
     def matrices(self) -> dict[str, Tensor]:
         """The learned constant matrices of eq. 14 (for interpretability export)."""
-        return {"A3": self.A3, "B3": self.B3}
+        return {"A3": self.transition(), "B3": self.B3}
 
 
 class NoGraphControlDecoder(_ControlDecoder):
@@ -123,6 +134,11 @@ class NoGraphControlDecoder(_ControlDecoder):
         noise_init_std: initial per-step process-noise std (diagonal of ``L``).
         q_floor: added to ``Q``'s diagonal (m^2, (m/s)^2): keeps ``Q`` well
             conditioned, hence ``P`` SPD.
+        stable: bound the rollout by construction: ``A3`` is used as
+            ``W / max(1, ||W||_2)`` (spectral radius <= 1 whatever the
+            weights) and ``g`` passes ``tanh``, so ``|u_t|`` grows at most
+            linearly in ``t``. ``False``: the paper's free ``A3`` and ``g``
+            (a trained one reached rho(A3) = 1.05 and diverged past ~55 steps).
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns u_next [A, d_u]; process_noise -> [A, 4, 4].
@@ -138,8 +154,10 @@ class NoGraphControlDecoder(_ControlDecoder):
         b3_init_scale: float = 0.1,
         noise_init_std: float = 0.1,
         q_floor: float = 1e-4,
+        stable: bool = False,
     ) -> None:
         super().__init__(
+            stable=stable,
             control_dim=control_dim,
             g_dim=hidden,
             pos_scale=pos_scale,
@@ -170,8 +188,8 @@ class GraphControlDecoder(_ControlDecoder):
         hidden: width of the MLPs and of the GNN output; ``g`` has ``2*hidden``.
         heads: GATv2 heads (``hidden`` must be divisible by it).
         edge_bandwidth: initial bandwidth of the distance weight (m).
-        pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor: as in
-            :class:`NoGraphControlDecoder`.
+        pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor, stable: as
+            in :class:`NoGraphControlDecoder`.
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; edge_index: [2, E]; returns u_next [A, d_u].
@@ -189,10 +207,12 @@ class GraphControlDecoder(_ControlDecoder):
         b3_init_scale: float = 0.1,
         noise_init_std: float = 0.1,
         q_floor: float = 1e-4,
+        stable: bool = False,
     ) -> None:
         if hidden % heads:
             raise ConfigError(f"decoder: hidden={hidden} must be divisible by heads={heads}")
         super().__init__(
+            stable=stable,
             control_dim=control_dim,
             g_dim=2 * hidden,
             pos_scale=pos_scale,

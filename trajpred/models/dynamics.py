@@ -16,8 +16,11 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.func import jacrev, vmap
+
+from trajpred.errors import ConfigError
 
 STATE_DIM = 4
 
@@ -49,32 +52,60 @@ class LinearSSMDynamics(nn.Module):
         control_dim: ``d_u``.
         b_init_scale: scale of ``B``'s random init (acceleration rows; position
             rows 10x smaller).
+        structure: ``"free"``: all 16 entries of ``A`` learned (the paper's
+            eq. 3). ``"kinematic"``: positions integrate velocities exactly and
+            velocities decay with a learned damping, ``A = [[0, I], [0, -D]]``,
+            ``D = diag(d)``, ``d >= 0`` (softplus, starting at ~0, i.e. the
+            double integrator); ``d dt`` is capped at 2, so every eigenvalue
+            of the discrete step ``I + A dt`` (1, 1, 1 - d dt) lies in
+            [-1, 1] whatever the weights, and ``A`` never reads positions.
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
     """
 
-    def __init__(self, *, control_dim: int, b_init_scale: float = 0.5) -> None:
+    STRUCTURES = ("free", "kinematic")
+
+    def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free") -> None:
         super().__init__()
+        if structure not in self.STRUCTURES:
+            raise ConfigError(f"dynamics.structure={structure!r}: expected one of {', '.join(self.STRUCTURES)}")
         self.control_dim = control_dim
-        self.A = nn.Parameter(double_integrator())
+        self.structure = structure
+        if structure == "free":
+            self.A = nn.Parameter(double_integrator())
+        else:
+            self.raw_damping = nn.Parameter(torch.full((2,), -6.0))  # softplus(-6) = 0.0025 1/s
         self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale))
+
+    @property
+    def damping(self) -> Tensor:
+        """Velocity damping ``d`` [2] (1/s) of the kinematic structure."""
+        return F.softplus(self.raw_damping)
+
+    def system_matrix(self, dt: float | None = None) -> Tensor:
+        """``A`` [4, 4]; for the kinematic structure with ``d dt`` capped at 2 when ``dt`` is given."""
+        if self.structure == "free":
+            return self.A
+        d = self.damping if dt is None else torch.clamp(self.damping, max=2.0 / dt)
+        a = double_integrator().to(d)
+        return a - torch.diag(torch.cat([d.new_zeros(2), d]))
 
     def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """One Euler step ``psi(s, u)``."""
-        return s + (s @ self.A.T + u @ self.B.T) * dt
+        return s + (s @ self.system_matrix(dt).T + u @ self.B.T) * dt
 
     def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """``d psi / d s = I + A dt`` (analytic), broadcast to [A, 4, 4]."""
         eye = torch.eye(STATE_DIM, dtype=s.dtype, device=s.device)
-        return (eye + self.A * dt).expand(s.shape[0], STATE_DIM, STATE_DIM)
+        return (eye + self.system_matrix(dt) * dt).expand(s.shape[0], STATE_DIM, STATE_DIM)
 
     def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
         return self.step(s, u, dt), self.jacobian(s, u, dt)
 
     def matrices(self) -> dict[str, Tensor]:
         """Learned ``A`` [4, 4] and ``B`` [4, d_u] (for interpretability export)."""
-        return {"A": self.A, "B": self.B}
+        return {"A": self.system_matrix(), "B": self.B}
 
 
 class KoopmanDynamics(nn.Module):

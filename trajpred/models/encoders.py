@@ -29,6 +29,7 @@ class _GraphMambaEncoder(nn.Module):
         feature_scale: Sequence[float] | None,
         edge_bandwidth: float,
         dropout: float,
+        relative: bool,
     ) -> None:
         super().__init__()
         self.graph = GraphEncoder(
@@ -38,6 +39,7 @@ class _GraphMambaEncoder(nn.Module):
             heads=heads,
             feature_scale=feature_scale,
             edge_bandwidth=edge_bandwidth,
+            relative=relative,
             dropout=dropout,
         )
         self.head = nn.Linear(hidden, out_features)
@@ -79,6 +81,8 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         feature_scale: per-feature input divisors (see ``graph_encoder``).
         edge_bandwidth: initial distance bandwidth of the edge weight (m).
         dropout: attention dropout of the graph encoder.
+        relative: translation-invariant graph-encoder inputs (see
+            :class:`~trajpred.models.graph_encoder.GraphEncoder`).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
@@ -101,6 +105,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         dt_rank: int | None = None,
         feature_scale: Sequence[float] | None = None,
         edge_bandwidth: float = 20.0,
+        relative: bool = False,
         dropout: float = 0.0,
     ) -> None:
         super().__init__(
@@ -111,6 +116,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             heads=heads,
             feature_scale=feature_scale,
             edge_bandwidth=edge_bandwidth,
+            relative=relative,
             dropout=dropout,
         )
         self.mamba = MambaStack(
@@ -161,6 +167,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         dt_rank: int | None = None,
         feature_scale: Sequence[float] | None = None,
         edge_bandwidth: float = 20.0,
+        relative: bool = False,
         dropout: float = 0.0,
     ) -> None:
         super().__init__(
@@ -171,6 +178,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
             heads=heads,
             feature_scale=feature_scale,
             edge_bandwidth=edge_bandwidth,
+            relative=relative,
             dropout=dropout,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)

@@ -43,6 +43,19 @@ HEADING_INDEX: int = 6
 CONTEXT_INDICES: tuple[int, ...] = (7, 8)
 
 
+def relative_history(x: Tensor, obs_mask: Tensor) -> Tensor:
+    """``x`` with positions taken relative to each agent's last observed position.
+
+    The sample frame's origin is one agent's (or the scene centre's) position,
+    so raw positions of other agents are large offsets unrelated to their own
+    motion; relative to the agent's current position they describe its track.
+    Masked steps stay zero.
+    """
+    rel = x.clone()
+    rel[..., :2] = (x[..., :2] - x[:, -1:, :2]) * obs_mask[..., None].to(x.dtype)
+    return rel
+
+
 class NodeFeatureScaler(nn.Module):
     """Fixed scaling of node and static features, zeroed at masked steps.
 
@@ -141,6 +154,12 @@ class GraphEncoder(nn.Module):
         feature_scale, size_scale: see :class:`NodeFeatureScaler`.
         edge_bandwidth: initial bandwidth of the distance weight (m).
         dropout: attention dropout.
+        relative: translation-invariant inputs: node positions relative to
+            the agent's last observed position (:func:`relative_history`), and
+            each edge also carries the source's offset from the destination at
+            that step, ``(p_src - p_dst) / position scale``, so attention still
+            knows where a neighbour is. ``False``: positions in the sample
+            frame, edges carry the distance weight only (the paper's eq. 9-10).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T] bool; static: [A, S];
@@ -160,8 +179,10 @@ class GraphEncoder(nn.Module):
         size_scale: float = 5.0,
         edge_bandwidth: float = 20.0,
         dropout: float = 0.0,
+        relative: bool = False,
     ) -> None:
         super().__init__()
+        self.relative = bool(relative)
         if out_features % heads:
             raise ConfigError(f"encoder: hidden={out_features} must be divisible by heads={heads}")
         self.scaler = NodeFeatureScaler(
@@ -175,9 +196,10 @@ class GraphEncoder(nn.Module):
             out_features // heads,
             heads=heads,
             concat=True,
-            edge_dim=1,
+            edge_dim=3 if self.relative else 1,
             add_self_loops=True,
-            fill_value=1.0,  # self loop = distance 0 -> weight exp(0) = 1
+            # self loop = distance 0 -> weight exp(0) = 1, offset 0
+            fill_value=torch.tensor([1.0, 0.0, 0.0]) if self.relative else 1.0,
             residual=True,  # the root weight W_1 h_v of eq. 10
             dropout=dropout,
         )
@@ -192,10 +214,14 @@ class GraphEncoder(nn.Module):
         self, *, x: Tensor, obs_mask: Tensor, static: Tensor, edge_index: Tensor, edge_time: Tensor, edge_attr: Tensor
     ) -> Tensor:
         n_agents, n_steps = obs_mask.shape
-        feats = self.scaler(x, obs_mask, static)  # [A, T, F]
+        feats = self.scaler(relative_history(x, obs_mask) if self.relative else x, obs_mask, static)  # [A, T, F]
         flat = feats.transpose(0, 1).reshape(n_steps * n_agents, -1)  # node id t * A + n
         ei = edge_index + edge_time.unsqueeze(0) * n_agents
         w = torch.exp(-((edge_attr.reshape(-1, 1) / self.bandwidth) ** 2)).to(flat.dtype)
+        if self.relative:
+            src, dst = edge_index
+            offset = (x[src, edge_time, :2] - x[dst, edge_time, :2]) / self.scaler.scale[:2]
+            w = torch.cat([w, offset.to(flat.dtype)], dim=-1)
         h = self.conv(flat, ei, w)  # [T * A, out]
         h = F.silu(h).reshape(n_steps, n_agents, -1).transpose(0, 1)
         return h * obs_mask.unsqueeze(-1).to(h.dtype)

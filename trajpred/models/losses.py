@@ -159,6 +159,7 @@ def prediction_loss(
     *,
     warmup: bool,
     point_loss: Callable[[Prediction, Tensor, Tensor], Tensor] = masked_mse,
+    point_weight: float = 0.0,
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
@@ -174,6 +175,9 @@ def prediction_loss(
         target: [A, T, >=2] (e.g. ``batch.y``); mask: [A, T] bool (``fut_mask``).
         warmup: True in the warm-up epochs.
         point_loss: the warm-up loss of a uni-modal prediction.
+        point_weight: after the warm-up, a uni-modal Gaussian prediction's loss
+            is ``NLL + point_weight * point_loss``: the NLL alone can buy
+            likelihood with a wider covariance instead of a better mean.
     """
     if pred.loss is not None:
         return pred.loss
@@ -183,4 +187,5 @@ def prediction_loss(
         return masked_mixture_nll(pred, target, mask)
     if warmup or pred.cov is None:
         return point_loss(pred, target, mask)
-    return masked_gaussian_nll(pred, target, mask)
+    nll = masked_gaussian_nll(pred, target, mask)
+    return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll

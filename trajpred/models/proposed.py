@@ -44,6 +44,13 @@ class ProposedModel(nn.Module):
         static_features: static features per agent (8).
         control_dim: ``d_u``.
         p0: initial state covariance scale (``P_0 = p0 I``).
+        relative_state: run the dynamics on each agent's state relative to its
+            last observed position, ``s - (p_0, 0)``, and add ``p_0`` back to
+            the predicted positions: what the dynamics learn cannot depend on
+            where in the sample frame an agent is (with a free ``A``, a trained
+            model's ``A`` read absolute positions). The decoder always sees the
+            states in the common sample frame (its graph compares agents).
+            ``False``: the paper's states in the sample frame.
 
     Shapes (A = batch.num_nodes, T = pred_len):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -63,6 +70,7 @@ class ProposedModel(nn.Module):
         static_features: int = 8,
         control_dim: int = 16,
         p0: float = 1e-5,
+        relative_state: bool = False,
     ) -> None:
         super().__init__()
         if pred_len < 1 or dt <= 0 or p0 <= 0:
@@ -74,6 +82,7 @@ class ProposedModel(nn.Module):
         self.dt = float(dt)
         self.control_dim = control_dim
         self.p0 = float(p0)
+        self.relative_state = bool(relative_state)
 
     def forward(self, batch) -> Prediction:
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
@@ -88,20 +97,24 @@ class ProposedModel(nn.Module):
             edge_attr=batch.edge_attr,
         )
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
-        s = x[:, -1, :4]
-        s_ref = s
+        s_ref = x[:, -1, :4]
+        # Offset between the dynamics' frame and the sample frame (zero unless relative).
+        offset = torch.cat([s_ref[:, :2], torch.zeros_like(s_ref[:, 2:])], dim=-1)
+        if not self.relative_state:
+            offset = torch.zeros_like(offset)
+        s = s_ref - offset
         P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
         states, covs, controls, noises = [], [], [], []
         for k in range(self.pred_len):
             Q = self.decoder.process_noise(u)
             s_next, F = self.dynamics.step_and_jacobian(s, u, self.dt)
             P = ekf_predict(P, F, Q)
-            states.append(s_next)
+            states.append(s_next + offset)
             covs.append(P)
             controls.append(u)
             noises.append(Q)
             if k + 1 < self.pred_len:
-                u = self.decoder(s, u, s_ref=s_ref, edge_index=last_edges)
+                u = self.decoder(s + offset, u, s_ref=s_ref, edge_index=last_edges)
             s = s_next
         state = torch.stack(states, dim=1)
         P_all = torch.stack(covs, dim=1)

@@ -11,25 +11,12 @@ from torch import Tensor, nn
 
 from trajpred.data.sample import check_current_state
 from trajpred.models.arguments import require_positive_int, require_positive
-from trajpred.models.graph_encoder import NodeFeatureScaler
+from trajpred.models.graph_encoder import NodeFeatureScaler, relative_history
 from trajpred.models.prediction import Prediction
 
 #: Velocity unit (m/s) of the decoder's input and output: highway speeds
 #: (~30 m/s) map to ~3, deviations from the last velocity to O(1).
 VELOCITY_SCALE: float = 10.0
-
-
-def relative_history(x: Tensor, obs_mask: Tensor) -> Tensor:
-    """``x`` with positions taken relative to each agent's last observed position.
-
-    The sample frame's origin is one agent's (or the scene centre's) position,
-    so raw positions of other agents are large offsets unrelated to their own
-    motion; relative to the agent's current position they describe its track.
-    Masked steps stay zero.
-    """
-    rel = x.clone()
-    rel[..., :2] = (x[..., :2] - x[:, -1:, :2]) * obs_mask[..., None].to(x.dtype)
-    return rel
 
 
 class Seq2Seq(nn.Module):
