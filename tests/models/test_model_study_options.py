@@ -1,0 +1,141 @@
+"""The model-study options of the proposed model: translation invariance, stability by
+construction, the kinematic state matrix and the NLL + point loss."""
+from __future__ import annotations
+
+import functools
+import itertools
+
+import pytest
+import torch
+
+from support.training import optimiser_losses
+from trajpred.models.control_decoder import GraphControlDecoder, NoGraphControlDecoder
+from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
+from trajpred.models.encoders import MixedMambaEncoder, SingleMambaEncoder
+from trajpred.models.losses import masked_gaussian_nll, masked_mse, prediction_loss
+from trajpred.models.prediction import Prediction
+from trajpred.models.proposed import ProposedModel
+
+ENCODERS = {"single": SingleMambaEncoder, "mixed": MixedMambaEncoder}
+DECODERS = {"graph": GraphControlDecoder, "nograph": NoGraphControlDecoder}
+
+
+def invariant_model(enc: str, dec: str, dyn: str, *, pred_len: int = 6, seed: int = 0, stable: bool = True,
+                    structure: str = "kinematic") -> ProposedModel:
+    torch.manual_seed(seed)
+    enc_kw = dict(hidden=16, heads=2, relative=True) | ({"n_layers": 1} if enc == "single" else {})
+    dec_kw = dict(hidden=16, stable=stable) | ({"heads": 2} if dec == "graph" else {})
+    dynamics = (functools.partial(LinearSSMDynamics, structure=structure) if dyn == "ssm"
+                else functools.partial(KoopmanDynamics, hidden=16, n_observables=8))
+    return ProposedModel(encoder=functools.partial(ENCODERS[enc], **enc_kw),
+                         decoder=functools.partial(DECODERS[dec], **dec_kw), dynamics=dynamics,
+                         pred_len=pred_len, dt=0.2, control_dim=8, relative_state=True)
+
+
+def translated(batch, shift: torch.Tensor):
+    """The same scenes with every position moved by ``shift`` (masked steps stay 0)."""
+    moved = batch.clone()
+    moved.x = batch.x.clone()
+    moved.x[..., :2] = (batch.x[..., :2] + shift) * batch.obs_mask[..., None]
+    moved.y = batch.y.clone()
+    moved.y[..., :2] += shift
+    return moved
+
+
+@pytest.mark.parametrize("enc,dec,dyn", list(itertools.product(ENCODERS, DECODERS, ("ssm", "koopman"))))
+def test_invariant_options_make_predictions_follow_a_translated_scene(enc, dec, dyn, scene_batch):
+    model = invariant_model(enc, dec, dyn).eval()
+    batch = scene_batch(3, seed=1)
+    shift = torch.tensor([137.0, -58.5])
+    with torch.no_grad():
+        base, moved = model(batch), model(translated(batch, shift))
+    torch.testing.assert_close(moved.mean - shift, base.mean, atol=1e-4, rtol=0)
+    torch.testing.assert_close(moved.cov, base.cov, atol=1e-5, rtol=1e-4)
+
+
+def test_paper_literal_model_is_not_translation_invariant(scene_batch):
+    """The check above can fail: the paper's sample-frame states and inputs move the prediction."""
+    torch.manual_seed(0)
+    model = ProposedModel(encoder=functools.partial(SingleMambaEncoder, hidden=16, heads=2, n_layers=1),
+                          decoder=functools.partial(NoGraphControlDecoder, hidden=16),
+                          dynamics=LinearSSMDynamics, pred_len=6, dt=0.2, control_dim=8).eval()
+    with torch.no_grad():
+        model.dynamics.A.add_(torch.randn(4, 4) * 0.05)  # a trained A reads positions
+    batch = scene_batch(3, seed=1)
+    shift = torch.tensor([137.0, -58.5])
+    with torch.no_grad():
+        gap = (model(translated(batch, shift)).mean - shift - model(batch).mean).abs().max()
+    assert gap > 1e-2
+
+
+def test_kinematic_state_matrix_is_stable_and_never_reads_positions():
+    dyn = LinearSSMDynamics(control_dim=4, structure="kinematic")
+    dt = 0.4
+    torch.testing.assert_close(dyn.system_matrix(dt)[:, :2], torch.zeros(4, 2))
+    torch.testing.assert_close(dyn.system_matrix(dt)[:2, 2:], torch.eye(2))
+    for raw in (-20.0, 0.0, 3.0, 50.0):  # damping from ~0 to far past the cap 2/dt
+        with torch.no_grad():
+            dyn.raw_damping.fill_(raw)
+        eig = torch.linalg.eigvals(torch.eye(4) + dyn.system_matrix(dt) * dt)
+        assert eig.abs().max() <= 1.0 + 1e-6
+    with torch.no_grad():
+        dyn.raw_damping.copy_(torch.tensor([0.0, 1.0]))
+    d = torch.nn.functional.softplus(torch.tensor([0.0, 1.0]))
+    s, u = torch.tensor([[1.0, 2.0, 3.0, -4.0]]), torch.zeros(1, 4)
+    expected = torch.tensor([[1.0 + 3.0 * dt, 2.0 - 4.0 * dt, 3.0 * (1 - d[0] * dt), -4.0 * (1 - d[1] * dt)]])
+    torch.testing.assert_close(dyn.step(s, u, dt), expected)
+    with pytest.raises(Exception, match="dynamics.structure='wrong'"):
+        LinearSSMDynamics(control_dim=4, structure="wrong")
+
+
+@pytest.mark.parametrize("dec", list(DECODERS))
+def test_stable_control_transition_has_spectral_radius_at_most_one(dec):
+    kw = {"heads": 2} if dec == "graph" else {}
+    decoder = DECODERS[dec](control_dim=6, hidden=8, stable=True, **kw)
+    with torch.no_grad():
+        decoder.A3.copy_(torch.randn(6, 6) * 3.0)
+    assert torch.linalg.eigvals(decoder.transition()).abs().max() <= 1.0 + 1e-5
+    assert torch.linalg.matrix_norm(decoder.transition(), ord=2) <= 1.0 + 1e-5
+    with torch.no_grad():  # inside the unit ball the matrix is used as it is
+        decoder.A3.copy_(torch.eye(6) * 0.5)
+    torch.testing.assert_close(decoder.transition(), torch.eye(6) * 0.5)
+    free = DECODERS[dec](control_dim=6, hidden=8, **kw)
+    assert free.transition() is free.A3
+
+
+@pytest.mark.parametrize("dec", list(DECODERS))
+def test_trained_stable_model_rolls_out_200_steps_finite_and_spd(dec, scene_batch):
+    batch = scene_batch(4, seed=2)
+    model = invariant_model("single", dec, "ssm")
+    opt = torch.optim.Adam(model.parameters(), lr=5e-3)
+    losses = optimiser_losses(model, batch, opt, steps=20, clip=5.0)
+    assert losses[-1] < losses[0]
+    with torch.no_grad():  # the worst a training run could do to the control evolution
+        model.decoder.A3.mul_(4.0)
+        model.decoder.B3.mul_(4.0)
+    long = invariant_model("single", dec, "ssm", pred_len=200)
+    long.load_state_dict(model.state_dict())
+    with torch.no_grad():
+        pred = long.eval()(batch)
+    assert torch.isfinite(pred.mean).all() and torch.isfinite(pred.cov).all()
+    assert torch.linalg.eigvalsh(pred.extras["P"]).min() > 0
+    u = pred.extras["u"].norm(dim=-1)
+    # |u_t| <= |u_0| + t * ||B3|| * sqrt(g_dim): at most linear growth.
+    bound = u[:, :1] + torch.arange(200) * torch.linalg.matrix_norm(long.decoder.B3, ord=2) * long.decoder.B3.shape[1] ** 0.5
+    assert (u <= bound + 1e-3).all()
+
+
+def test_point_weight_adds_the_point_loss_to_the_nll():
+    torch.manual_seed(0)
+    mean = torch.randn(3, 4, 2)
+    cov = torch.eye(2).expand(3, 4, 2, 2) * 0.5
+    pred = Prediction(mean=mean, cov=cov)
+    target = torch.randn(3, 4, 6)
+    mask = torch.ones(3, 4, dtype=torch.bool)
+    mask[0, 2:] = False
+    err = (mean - target[..., :2])[mask].double()
+    nll = (torch.log(torch.tensor(2 * torch.pi * 0.5, dtype=torch.float64)) + err.pow(2).sum(-1) / (2 * 0.5)).mean()
+    torch.testing.assert_close(masked_gaussian_nll(pred, target, mask).double(), nll, rtol=1e-5, atol=1e-6)
+    both = prediction_loss(pred, target, mask, warmup=False, point_weight=2.5)
+    torch.testing.assert_close(both, masked_gaussian_nll(pred, target, mask) + 2.5 * masked_mse(pred, target, mask))
+    assert prediction_loss(pred, target, mask, warmup=False) == masked_gaussian_nll(pred, target, mask)
