@@ -2,3 +2,4 @@
 _target_: trajpred.models.dynamics.LinearSSMDynamics
 _partial_: true
 structure: free  # kinematic: A = [[0, I], [0, -D]], damping learned, stable step
+integrator: euler  # heun | rk4 (EKF Jacobian of the same step)

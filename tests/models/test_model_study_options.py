@@ -3,6 +3,7 @@ construction, the kinematic state matrix and the NLL + point loss."""
 from __future__ import annotations
 
 import functools
+import math
 import itertools
 
 import pytest
@@ -139,3 +140,72 @@ def test_point_weight_adds_the_point_loss_to_the_nll():
     both = prediction_loss(pred, target, mask, warmup=False, point_weight=2.5)
     torch.testing.assert_close(both, masked_gaussian_nll(pred, target, mask) + 2.5 * masked_mse(pred, target, mask))
     assert prediction_loss(pred, target, mask, warmup=False) == masked_gaussian_nll(pred, target, mask)
+
+
+# ---------------------------------------------------------------- integrators
+
+
+def _taylor_exp(m: torch.Tensor, order: int) -> torch.Tensor:
+    out, term = torch.eye(m.shape[0], dtype=m.dtype), torch.eye(m.shape[0], dtype=m.dtype)
+    for k in range(1, order + 1):
+        term = term @ m / k
+        out = out + term
+    return out
+
+
+@pytest.mark.parametrize("method,order", [("euler", 1), ("heun", 2), ("rk4", 4)])
+def test_linear_integrators_match_float64_references(method: str, order: int):
+    """A damped oscillator s' = A s + b: each step equals the Taylor polynomial of the exact flow,
+    its Jacobian the one of exp(hA), and the global error over 1 s falls with the method's order."""
+    dyn = LinearSSMDynamics(control_dim=2, integrator=method).double()
+    a = torch.tensor([[0, 0, 1, 0], [0, 0, 0, 1], [-4.0, 0, -0.3, 0], [0, -1.0, 0, -0.2]], dtype=torch.float64)
+    with torch.no_grad():
+        dyn.A.copy_(a)
+        dyn.B.copy_(torch.tensor([[0, 0], [0, 0], [1.0, 0], [0, 1.0]], dtype=torch.float64))
+    s0 = torch.tensor([[1.0, -0.5, 0.2, 0.7]], dtype=torch.float64)
+    u = torch.tensor([[0.3, -0.1]], dtype=torch.float64)
+    b = u @ dyn.B.T
+    h = 0.1
+    # s(h) = exp(hA) s0 + (sum_k h^k A^(k-1)/k!) b; the integrator truncates both at its order.
+    series = sum(torch.linalg.matrix_power(a, k - 1) * h**k / math.factorial(k) for k in range(1, order + 1))
+    expected = s0 @ _taylor_exp(a * h, order).T + b @ series.T
+    torch.testing.assert_close(dyn.step(s0, u, h), expected, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(dyn.jacobian(s0, u, h)[0], _taylor_exp(a * h, order), rtol=1e-12, atol=1e-12)
+    jac = torch.autograd.functional.jacobian(lambda x: dyn.step(x, u, h), s0)[0, :, 0]
+    torch.testing.assert_close(dyn.jacobian(s0, u, h)[0], jac, rtol=1e-10, atol=1e-12)
+
+    def global_error(steps: int) -> float:
+        s = s0
+        for _ in range(steps):
+            s = dyn.step(s, u, 1.0 / steps)
+        exact = s0 @ torch.linalg.matrix_exp(a).T + b @ (torch.linalg.solve(a, torch.linalg.matrix_exp(a) - torch.eye(4, dtype=a.dtype))).T
+        return float((s - exact).abs().max().detach())
+
+    ratio = global_error(10) / global_error(20)
+    assert ratio == pytest.approx(2.0**order, rel=0.15)
+
+
+@pytest.mark.parametrize("method", ["euler", "heun", "rk4"])
+def test_koopman_integrators_and_their_jacobians(method: str):
+    torch.manual_seed(0)
+    dyn = KoopmanDynamics(control_dim=3, hidden=8, n_observables=4, integrator=method).double()
+    s = torch.randn(5, 4, dtype=torch.float64)
+    u = torch.randn(5, 3, dtype=torch.float64)
+    h = 0.2
+    f = dyn.derivative
+    k1 = f(s, u)
+    if method == "euler":
+        expected = s + h * k1
+    elif method == "heun":
+        expected = s + h / 2 * (k1 + f(s + h * k1, u))
+    else:
+        k2 = f(s + h / 2 * k1, u)
+        k3 = f(s + h / 2 * k2, u)
+        expected = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + f(s + h * k3, u))
+    s_next, jac = dyn.step_and_jacobian(s, u, h)
+    torch.testing.assert_close(s_next, expected, rtol=1e-12, atol=1e-12)
+    for i in range(5):
+        ref = torch.autograd.functional.jacobian(lambda x: dyn.step(x, u[i], h), s[i])
+        torch.testing.assert_close(jac[i], ref, rtol=1e-10, atol=1e-12)
+    with pytest.raises(Exception, match="dynamics.integrator='leapfrog'"):
+        KoopmanDynamics(control_dim=3, integrator="leapfrog")

@@ -1,4 +1,6 @@
-"""Agent dynamics: Euler step of the state ``s = (px, py, vx, vy)`` under control ``u``.
+"""Agent dynamics: one step of the state ``s = (px, py, vx, vy)`` under control ``u``.
+
+Euler (the paper's), Heun or RK4 (``integrator``); the formulas below are the Euler ones.
 
 * :class:`LinearSSMDynamics` (paper eq. 3, "ssm"):
   ``s_{t+1} = s_t + (A s_t + B u_t) dt``; Jacobian ``I + A dt``.
@@ -23,6 +25,34 @@ from torch.func import jacrev, vmap
 from trajpred.errors import ConfigError
 
 STATE_DIM = 4
+
+
+#: Explicit one-step integrators of ds/dt = f(s, u), u held over the step.
+INTEGRATORS = ("euler", "heun", "rk4")
+
+
+def integrate(f, s: Tensor, u: Tensor, dt: float, method: str) -> Tensor:
+    """One step of ``ds/dt = f(s, u)`` by forward Euler, Heun's method or classic RK4.
+
+    Westny et al. ("Evaluation of Differentially Constrained Motion Models for
+    Graph-Based Trajectory Prediction", IV 2023) found Euler clearly worse than
+    Heun's method for MTP-GO-style models.
+    """
+    k1 = f(s, u)
+    if method == "euler":
+        return s + dt * k1
+    if method == "heun":
+        return s + 0.5 * dt * (k1 + f(s + dt * k1, u))
+    k2 = f(s + 0.5 * dt * k1, u)
+    k3 = f(s + 0.5 * dt * k2, u)
+    k4 = f(s + dt * k3, u)
+    return s + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _check_integrator(method: str) -> str:
+    if method not in INTEGRATORS:
+        raise ConfigError(f"dynamics.integrator={method!r}: expected one of {', '.join(INTEGRATORS)}")
+    return method
 
 
 def double_integrator() -> Tensor:
@@ -59,6 +89,11 @@ class LinearSSMDynamics(nn.Module):
             double integrator); ``d dt`` is capped at 2, so every eigenvalue
             of the discrete step ``I + A dt`` (1, 1, 1 - d dt) lies in
             [-1, 1] whatever the weights, and ``A`` never reads positions.
+        integrator: ``"euler"`` (the paper), ``"heun"`` or ``"rk4"``, the
+            control held over the step. The EKF Jacobian is the exact one of
+            the chosen step: ``I + hA``, ``+ (hA)^2/2`` (Heun), ``+ (hA)^3/6 +
+            (hA)^4/24`` (RK4), the Taylor polynomial of ``exp(hA)``; with the
+            kinematic structure the stability cap on ``d dt`` holds for Euler.
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
@@ -66,8 +101,10 @@ class LinearSSMDynamics(nn.Module):
 
     STRUCTURES = ("free", "kinematic")
 
-    def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free") -> None:
+    def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free",
+                 integrator: str = "euler") -> None:
         super().__init__()
+        self.integrator = _check_integrator(integrator)
         if structure not in self.STRUCTURES:
             raise ConfigError(f"dynamics.structure={structure!r}: expected one of {', '.join(self.STRUCTURES)}")
         self.control_dim = control_dim
@@ -92,13 +129,21 @@ class LinearSSMDynamics(nn.Module):
         return a - torch.diag(torch.cat([d.new_zeros(2), d]))
 
     def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
-        """One Euler step ``psi(s, u)``."""
-        return s + (s @ self.system_matrix(dt).T + u @ self.B.T) * dt
+        """One step ``psi(s, u)`` of the chosen integrator."""
+        a = self.system_matrix(dt)
+        bu = u @ self.B.T
+        return integrate(lambda x, _u: x @ a.T + bu, s, u, dt, self.integrator)
 
     def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
-        """``d psi / d s = I + A dt`` (analytic), broadcast to [A, 4, 4]."""
+        """``d psi / d s`` (analytic: the integrator's polynomial in ``hA``), broadcast to [A, 4, 4]."""
+        ha = self.system_matrix(dt) * dt
         eye = torch.eye(STATE_DIM, dtype=s.dtype, device=s.device)
-        return (eye + self.system_matrix(dt) * dt).expand(s.shape[0], STATE_DIM, STATE_DIM)
+        order = {"euler": 1, "heun": 2, "rk4": 4}[self.integrator]
+        jac, term = eye, eye
+        for k in range(1, order + 1):
+            term = term @ ha / k
+            jac = jac + term
+        return jac.expand(s.shape[0], STATE_DIM, STATE_DIM)
 
     def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
         return self.step(s, u, dt), self.jacobian(s, u, dt)
@@ -132,6 +177,8 @@ class KoopmanDynamics(nn.Module):
         pos_scale, vel_scale: input divisors of the MLP (m, m/s).
         b_init_scale: as in :class:`LinearSSMDynamics`.
         coupling_init_std: std of ``A1[:4, 4:]``'s init.
+        integrator: ``"euler"`` (the paper), ``"heun"`` or ``"rk4"``; the EKF
+            Jacobian differentiates the whole step.
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
@@ -148,8 +195,10 @@ class KoopmanDynamics(nn.Module):
         vel_scale: float = 10.0,
         b_init_scale: float = 0.5,
         coupling_init_std: float = 0.01,
+        integrator: str = "euler",
     ) -> None:
         super().__init__()
+        self.integrator = _check_integrator(integrator)
         self.control_dim = control_dim
         self.n_observables = n_observables
         self.position_invariant = position_invariant
@@ -175,10 +224,13 @@ class KoopmanDynamics(nn.Module):
             z = z[..., 2:]
         return torch.cat([s, self.mlp(z)], dim=-1)
 
+    def derivative(self, s: Tensor, u: Tensor) -> Tensor:
+        """``ds/dt = C A1 phi(s) + C B1 u``. Works on [A, 4] and on single states [4]."""
+        return self.observables(s) @ (self.C @ self.A1).T + u @ (self.C @ self.B1).T
+
     def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
-        """One Euler step ``psi(s, u)``. Works on [A, 4] and on single states [4]."""
-        phi = self.observables(s)
-        return s + (phi @ (self.C @ self.A1).T + u @ (self.C @ self.B1).T) * dt
+        """One step ``psi(s, u)`` of the chosen integrator. Works on [A, 4] and on single states [4]."""
+        return integrate(self.derivative, s, u, dt, self.integrator)
 
     def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
         """``psi(s, u)`` and ``d psi / d s`` [A, 4, 4] in one reverse-mode pass per agent."""
