@@ -16,7 +16,12 @@ JOBS ?= 2
 # PAPER=1 puts the published numbers beside ours
 PAPER_FLAG = $(if $(filter 1,$(PAPER)),--paper,)
 
-.PHONY: install run test test-slow bench bench-data bench-model table1 table2 ethucy clean
+STUDY_DATASETS ?= sim_highway,sim_round
+STUDY_SCENES ?= eth,hotel,univ,zara1,zara2
+STUDY_SEEDS ?= 0,1,2
+STUDY_PRESET ?= sweep
+
+.PHONY: install run test test-slow bench bench-data bench-model table1 table2 ethucy study clean
 
 # Install into the active environment unless trajpred is already importable from here.
 install:
@@ -49,6 +54,13 @@ table2: install
 ethucy: install
 	$(PYTHON) -m trajpred.sweep ethucy --seeds $(ETHUCY_SEEDS) --preset $(ETHUCY_PRESET) --jobs $(JOBS) \
 		--out $(OUT)/ethucy $(PAPER_FLAG) threads=1 $(OVERRIDES)
+
+# The model study (conf/experiment/study_*.yaml): each fix, >= 3 seeds, on the simulated data and ETH/UCY.
+study: install
+	$(PYTHON) -m trajpred.sweep study --datasets $(STUDY_DATASETS) --seeds $(STUDY_SEEDS) --preset $(STUDY_PRESET) \
+		--jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
+	$(PYTHON) -m trajpred.sweep study --datasets eth_ucy --scenes $(STUDY_SCENES) --seeds $(STUDY_SEEDS) \
+		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
 
 clean:
 	rm -rf outputs multirun .pytest_cache

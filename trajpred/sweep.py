@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from trajpred.data.readers.eth_ucy import SCENES
-from trajpred.report import ethucy
+from trajpred.report import ethucy, study
 from trajpred.report.collect import collect_runs, status_of_runs
 from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
 from trajpred.report.tables import build_table, render_terminal, write_table
@@ -32,25 +32,33 @@ def experiments(table: str) -> dict[str, str]:
         rows = {row: row for row in TABLE2_ROWS}
     elif table == "ethucy":
         return experiments("table1")
+    elif table == "study":
+        return {p.stem.removeprefix("study_"): p.stem for p in sorted(conf.glob("study_*.yaml"))}
     else:
         rows = {row: f"t1_{row}" for row in TABLE1_ROWS}
     return {row: exp for row, exp in rows.items() if (conf / f"{exp}.yaml").exists()}
 
 
-def data_grid(table: str, datasets: list[str]) -> list[str]:
-    """The sweep's data overrides: the datasets, or every ETH/UCY held-out scene."""
+def data_grid(table: str, datasets: list[str], scenes: list[str]) -> list[str]:
+    """The sweep's data overrides: the datasets; ``eth_ucy`` runs every scene of ``scenes``."""
     if table == "ethucy":
-        return ["data=eth_ucy", f"data.scene={','.join(SCENES)}"]
-    return [f"data={','.join(datasets)}"]
+        datasets = ["eth_ucy"]
+    grid = [f"data={','.join(datasets)}"]
+    if "eth_ucy" in datasets:
+        if len(datasets) > 1:
+            raise SystemExit("eth_ucy cannot share a sweep with other datasets (its scenes are a second axis); "
+                             "sweep it on its own")
+        grid.append(f"data.scene={','.join(scenes)}")
+    return grid
 
 
 def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: str, out: Path, jobs: int,
-                  extra: list[str], rows: list[str] | None = None) -> list[str]:
+                  extra: list[str], rows: list[str] | None = None, scenes: list[str] = SCENES) -> list[str]:
     exps = {r: e for r, e in experiments(table).items() if rows is None or r in rows}
     cmd = [
         sys.executable, str(REPO / "run.py"), "--multirun",
         f"experiment={','.join(exps.values())}",
-        *data_grid(table, datasets),
+        *data_grid(table, datasets, list(scenes)),
         f"seed={','.join(str(s) for s in seeds)}",
         f"preset={preset}",
         "skip_if_done=true",
@@ -65,7 +73,9 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m trajpred.sweep", description=__doc__)
-    parser.add_argument("table", choices=("table1", "table2", "ethucy"))
+    parser.add_argument("table", choices=("table1", "table2", "ethucy", "study"))
+    parser.add_argument("--scenes", default=None,
+                        help="ETH/UCY scenes for ethucy (default all five) or for the study's eth_ucy datasets")
     parser.add_argument("--datasets", default="sim_highway,sim_round")
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--preset", default="sweep")
@@ -78,8 +88,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_intermixed_args(argv)
 
     datasets = [d for d in args.datasets.split(",") if d]
+    scenes = [s for s in (args.scenes or ",".join(SCENES)).split(",") if s]
     if args.table == "ethucy":
-        datasets = [ethucy.dataset_key(scene) for scene in SCENES]
+        datasets = ["eth_ucy"]
+    # Record keys: an eth_ucy run is recorded under its scene's dataset name.
+    keys = [k for d in datasets for k in ([ethucy.dataset_key(s) for s in scenes] if d == "eth_ucy" else [d])]
     seeds = [int(s) for s in args.seeds.split(",") if s]
     out = (args.out or Path("outputs") / args.table).resolve()
     rows = experiments(args.table)
@@ -91,16 +104,20 @@ def main(argv: list[str] | None = None) -> int:
         rows = {r: e for r, e in rows.items() if r in wanted}
     record_table = "table1" if args.table == "ethucy" else args.table
     done = status_of_runs([out]) if out.exists() else {}
-    todo = [(d, r, s) for d in datasets for r in rows for s in seeds if done.get((record_table, r, d, s)) != "ok"]
-    print(f"{args.table}: {len(rows) * len(datasets) * len(seeds) - len(todo)} runs finished, "
+    todo = [(d, r, s) for d in keys for r in rows for s in seeds if done.get((record_table, r, d, s)) != "ok"]
+    print(f"{args.table}: {len(rows) * len(keys) * len(seeds) - len(todo)} runs finished, "
           f"{len(todo)} to run -> {out}", flush=True)
     if todo:
         cmd = sweep_command(table=args.table, datasets=datasets, seeds=seeds, preset=args.preset, out=out,
-                            jobs=args.jobs, extra=args.overrides, rows=list(rows))
+                            jobs=args.jobs, extra=args.overrides, rows=list(rows), scenes=scenes)
         proc = subprocess.run(cmd, cwd=REPO)
         if proc.returncode != 0:
             print(f"sweep exited with status {proc.returncode}; the table shows what finished", file=sys.stderr)
-    if args.table == "ethucy":
+    if args.table == "study":
+        frame = study.summary(collect_runs([out]))
+        print(study.render_markdown(frame))
+        written = study.write(frame, out)
+    elif args.table == "ethucy":
         rows_out = ethucy.build_rows(collect_runs([out]), paper=args.paper)
         print(ethucy.render_markdown(rows_out))
         written = ethucy.write(rows_out, out)

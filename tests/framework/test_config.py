@@ -94,5 +94,5 @@ def test_runtime_options_instantiate(group, tmp_path):
 @pytest.mark.parametrize("option", options("experiment"))
 def test_experiment_options_compose_with_registry_labels(option, tmp_path):
     cfg = compose_with(tmp_path, f"experiment={option}")
-    assert cfg.table in ("table1", "table2") and cfg.row and cfg.label
+    assert cfg.table in ("table1", "table2", "study") and cfg.row and cfg.label
     instantiate(cfg.model)

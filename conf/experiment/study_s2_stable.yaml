@@ -1,0 +1,18 @@
+# @package _global_
+# Model study, step 2 (+ c): kinematic damped A and stable control evolution on top of step 1.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+model:
+  relative_state: true
+encoder:
+  relative: true
+dynamics:
+  structure: kinematic
+decoder:
+  stable: true
+table: study
+row: s2_stable
+label: + stable by construction

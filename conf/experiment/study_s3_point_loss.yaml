@@ -1,0 +1,20 @@
+# @package _global_
+# Model study, step 3 (+ f): NLL + point loss after the warm-up, on top of step 2.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+model:
+  relative_state: true
+encoder:
+  relative: true
+dynamics:
+  structure: kinematic
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+table: study
+row: s3_point_loss
+label: + NLL and point loss

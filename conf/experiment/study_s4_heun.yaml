@@ -1,0 +1,21 @@
+# @package _global_
+# Model study, step 4 (+ b): Heun's integrator on top of step 3.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+model:
+  relative_state: true
+encoder:
+  relative: true
+dynamics:
+  structure: kinematic
+  integrator: heun
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+table: study
+row: s4_heun
+label: + Heun integrator

@@ -1,0 +1,62 @@
+"""The model-study table: each fix of the proposed model, mean ± std over seeds, per dataset.
+
+Rows are the experiments ``conf/experiment/study_*.yaml`` (``table: study``),
+ordered by their row key (``s0_paper``, ``s1_...``, then the ``ref_*``
+reference rows); each step adds one fix to the one before. Columns: test ADE,
+FDE and ANLL as mean ± sample std over ok seeds, the worst seed's ADE, and
+the seed count. ``make study`` runs and prints it.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import pandas as pd
+
+from trajpred.atomic import write_text_atomic
+from trajpred.report.tables import DASH, fmt_number
+
+NAME = "study"
+SHOWN = ("ADE", "FDE", "ANLL")
+
+
+def summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """One line per (dataset, row): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
+    ok = runs[(runs["table"] == NAME) & (runs["status"] == "ok")]
+    ok = ok.sort_values("mtime").drop_duplicates(["dataset", "row", "seed"], keep="last")
+    records = []
+    for (dataset, row), g in ok.groupby(["dataset", "row"], sort=True):
+        rec = {"dataset": dataset, "row": row, "label": g["label"].dropna().iloc[-1] if g["label"].notna().any() else row,
+               "seeds": int(len(g)), "worst_ADE": float(g["ADE"].max())}
+        for metric in SHOWN:
+            rec[metric] = float(g[metric].mean())
+            rec[f"{metric}_std"] = float(g[metric].std(ddof=1)) if len(g) > 1 else math.nan
+        records.append(rec)
+    return pd.DataFrame.from_records(records)
+
+
+def _cell(mean: Optional[float], std: Optional[float], decimals: int) -> str:
+    if mean is None or math.isnan(mean):
+        return DASH
+    return fmt_number(mean, decimals) + ("" if std is None or math.isnan(std) else f" ± {fmt_number(std, decimals)}")
+
+
+def render_markdown(frame: pd.DataFrame, decimals: int = 3) -> str:
+    out = ["## Model study (test split)", ""]
+    for dataset, block in frame.groupby("dataset", sort=True):
+        out += [f"### {dataset}", "", "| Variant | ADE | FDE | ANLL | worst-seed ADE | Seeds |", "|---|--:|--:|--:|--:|--:|"]
+        for r in block.itertuples(index=False):
+            cells = [_cell(getattr(r, m), getattr(r, f"{m}_std"), decimals) for m in SHOWN]
+            out.append(f"| {r.label} | " + " | ".join(cells) + f" | {fmt_number(r.worst_ADE, decimals)} | {r.seeds} |")
+        out.append("")
+    out.append("Mean ± sample std (ddof=1) over seeds; each step adds one fix to the step before it.")
+    return "\n".join(out) + "\n"
+
+
+def write(frame: pd.DataFrame, out_dir: Path, decimals: int = 3) -> list[Path]:
+    """Write ``study.md`` and ``study.csv`` atomically into ``out_dir``."""
+    outputs = {out_dir / f"{NAME}.md": render_markdown(frame, decimals), out_dir / f"{NAME}.csv": frame.to_csv(index=False)}
+    for path, text in outputs.items():
+        write_text_atomic(path, text)
+    return list(outputs)
