@@ -9,6 +9,7 @@ model:
   relative_state: true
 encoder:
   relative: true
+  zero_head: true
 dynamics:
   structure: kinematic
   integrator: heun

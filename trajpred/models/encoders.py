@@ -30,6 +30,7 @@ class _GraphMambaEncoder(nn.Module):
         edge_bandwidth: float,
         dropout: float,
         relative: bool,
+        zero_head: bool,
     ) -> None:
         super().__init__()
         self.graph = GraphEncoder(
@@ -43,6 +44,11 @@ class _GraphMambaEncoder(nn.Module):
             dropout=dropout,
         )
         self.head = nn.Linear(hidden, out_features)
+        if zero_head:
+            # u_0 = 0 at the start: the rollout begins as constant velocity, the
+            # model learns corrections (as the learned baselines start from CV).
+            nn.init.zeros_(self.head.weight)
+            nn.init.zeros_(self.head.bias)
         self.out_features = out_features
 
     def sequence(self, h: Tensor, mask: Tensor) -> Tensor:  # pragma: no cover - abstract
@@ -83,6 +89,9 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         dropout: attention dropout of the graph encoder.
         relative: translation-invariant graph-encoder inputs (see
             :class:`~trajpred.models.graph_encoder.GraphEncoder`).
+        zero_head: initialise the output head to zero, so ``u_0 = 0`` and the
+            untrained model predicts constant velocity (``False``: PyTorch's
+            default init, random controls at the start).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
@@ -106,6 +115,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         feature_scale: Sequence[float] | None = None,
         edge_bandwidth: float = 20.0,
         relative: bool = False,
+        zero_head: bool = False,
         dropout: float = 0.0,
     ) -> None:
         super().__init__(
@@ -117,6 +127,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             feature_scale=feature_scale,
             edge_bandwidth=edge_bandwidth,
             relative=relative,
+            zero_head=zero_head,
             dropout=dropout,
         )
         self.mamba = MambaStack(
@@ -168,6 +179,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         feature_scale: Sequence[float] | None = None,
         edge_bandwidth: float = 20.0,
         relative: bool = False,
+        zero_head: bool = False,
         dropout: float = 0.0,
     ) -> None:
         super().__init__(
@@ -179,6 +191,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
             feature_scale=feature_scale,
             edge_bandwidth=edge_bandwidth,
             relative=relative,
+            zero_head=zero_head,
             dropout=dropout,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
