@@ -65,14 +65,30 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
     trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint], default_root_dir=str(run_dir))
     if system.trainable:
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
-        best = checkpoint.best_model_path or None
-        trainer.test(system, datamodule=datamodule, ckpt_path=best, weights_only=False)
+        best = own_checkpoint(checkpoint.best_model_path, run_dir / "checkpoints")
+        trainer.test(system, datamodule=datamodule, ckpt_path=best, weights_only=True)
     else:
         model.fit(datamodule.train_dataloader())
         (run_dir / "checkpoints").mkdir(exist_ok=True)
         torch.save(model.state_dict(), run_dir / "checkpoints" / "model.pt")
         trainer.test(system, datamodule=datamodule)
     return dict(system.test_results)
+
+
+def own_checkpoint(path: str | None, checkpoints: Path) -> str | None:
+    """``path`` if it is a file inside this run's ``checkpoints/``, else None with a one-line warning.
+
+    A resumed checkpoint restores ModelCheckpoint's ``best_model_path`` from
+    its own (editable) state; a path elsewhere is never loaded.
+    """
+    if not path:
+        return None
+    resolved = Path(path).resolve()
+    if resolved.is_file() and resolved.is_relative_to(checkpoints.resolve()):
+        return str(resolved)
+    print(f"warning: ignoring best checkpoint {path}: not a file in this run's {checkpoints}; "
+          "testing the current weights", file=sys.stderr)
+    return None
 
 
 def user_error(err: BaseException) -> TrajpredError | None:

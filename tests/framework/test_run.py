@@ -91,3 +91,18 @@ def test_all_eight_model_combinations_train_from_the_command_line(raw_round, tmp
     assert len(combos) == 8 and all(r["status"] == "ok" for r in records)
     for r in records:
         assert all(np.isfinite(v) for v in r["metrics"]["round"].values())
+
+
+def test_best_checkpoint_outside_the_run_is_never_loaded(tmp_path, capsys):
+    from trajpred.train import own_checkpoint
+
+    ckpts = tmp_path / "run" / "checkpoints"
+    ckpts.mkdir(parents=True)
+    (ckpts / "best.ckpt").write_bytes(b"x")
+    evil = tmp_path / "evil.pt"
+    evil.write_bytes(b"x")
+    assert own_checkpoint(str(ckpts / "best.ckpt"), ckpts) == str((ckpts / "best.ckpt").resolve())
+    assert own_checkpoint(None, ckpts) is None and own_checkpoint("", ckpts) is None
+    for outside in (str(evil), str(ckpts / ".." / ".." / "evil.pt"), str(ckpts / "missing.ckpt")):
+        assert own_checkpoint(outside, ckpts) is None
+        assert "ignoring best checkpoint" in capsys.readouterr().err
