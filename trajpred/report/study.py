@@ -21,10 +21,31 @@ NAME = "study"
 SHOWN = ("ADE", "FDE", "ANLL")
 
 
+#: Dataset name of the ETH/UCY average block: per seed, the mean over the scenes run.
+ETH_UCY_AVERAGE = "eth_ucy (average of the scenes run)"
+
+
+def _with_eth_ucy_average(ok: pd.DataFrame) -> pd.DataFrame:
+    """Add per-(row, seed) means over the ETH/UCY scenes, where a seed has every scene the row has."""
+    eth = ok[ok["dataset"].str.startswith("eth_ucy_")]
+    if eth.empty:
+        return ok
+    parts = []
+    for row, g in eth.groupby("row"):
+        n_scenes = g["dataset"].nunique()
+        full = g.groupby("seed").filter(lambda s: s["dataset"].nunique() == n_scenes)
+        means = full.groupby("seed")[list(SHOWN)].mean().reset_index()
+        means["row"], means["label"] = row, g["label"].iloc[-1]
+        means["dataset"] = ETH_UCY_AVERAGE
+        parts.append(means)
+    return pd.concat([ok, *parts], ignore_index=True)
+
+
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """One line per (dataset, row): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
     ok = runs[(runs["table"] == NAME) & (runs["status"] == "ok")]
     ok = ok.sort_values("mtime").drop_duplicates(["dataset", "row", "seed"], keep="last")
+    ok = _with_eth_ucy_average(ok)
     records = []
     for (dataset, row), g in ok.groupby(["dataset", "row"], sort=True):
         rec = {"dataset": dataset, "row": row, "label": g["label"].dropna().iloc[-1] if g["label"].notna().any() else row,
