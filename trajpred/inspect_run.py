@@ -57,7 +57,63 @@ def read_config(run_dir: str | Path) -> DictConfig:
         raise TrajpredError(msg.splitlines()[0]) from err
     if not isinstance(cfg, DictConfig) or "model" not in cfg or "data" not in cfg or "system" not in cfg:
         raise TrajpredError(f"{path}: not a run config (expected the keys data, model and system)")
+    check_targets(OmegaConf.to_container(cfg, resolve=False), path=path)
     return cfg
+
+
+#: Classes outside ``trajpred`` that a run config may name as ``_target_``.
+ALLOWED_TARGETS = frozenset({
+    "lightning.pytorch.Trainer",
+    "lightning.pytorch.loggers.CSVLogger",
+    "lightning.pytorch.loggers.TensorBoardLogger",
+})
+
+
+#: Hydra's instantiate keys besides ``_target_`` (none of them names code to run).
+_HYDRA_KEYS = frozenset({"_args_", "_partial_", "_convert_", "_recursive_"})
+
+
+def check_targets(node, *, path: Path, key: str = "") -> None:
+    """Refuse a config whose ``_target_`` is not a class of ``trajpred`` (or :data:`ALLOWED_TARGETS`).
+
+    A run directory is a file on disk: a ``_target_`` such as ``torch.load``
+    in it would run code when the run is rebuilt. The name is resolved
+    without calling it, and must be a class defined in a ``trajpred`` module
+    (``trajpred.x.torch.load`` reaches a function through an attribute, and is
+    refused) or one of the few Lightning classes the configs use.
+    """
+    if isinstance(node, dict):
+        for k, v in node.items():
+            where = f"{key}.{k}" if key else str(k)
+            if k == "_target_":
+                _check_target(v, path=path, key=where)
+            elif str(k).startswith("_") and k not in _HYDRA_KEYS:
+                raise TrajpredError(f"{path}: key {where} is not allowed in a run config")
+            else:
+                check_targets(v, path=path, key=where)
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            check_targets(v, path=path, key=f"{key}[{i}]")
+
+
+def _check_target(target, *, path: Path, key: str) -> None:
+    import inspect
+
+    from hydra.utils import get_object
+
+    name = str(target)
+    if name in ALLOWED_TARGETS:
+        return
+    refused = TrajpredError(f"{path}: {key}={name!r} is not a trajpred class; a run config may only build "
+                            "trajpred classes and Lightning's Trainer and loggers")
+    if not name.startswith("trajpred."):
+        raise refused
+    try:
+        obj = get_object(name)
+    except Exception:
+        raise refused from None
+    if not (inspect.isclass(obj) and obj.__module__.startswith("trajpred.") and obj.__qualname__ == name.rsplit(".", 1)[1]):
+        raise refused
 
 
 def read_record(run_dir: str | Path) -> dict:
