@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -50,10 +51,34 @@ def test_hidden_instantiate_keys_are_refused(tmp_path):
         read_config(run_dir)
 
 
+class _Payload:
+    """Unpickling this creates the marker file: proof that code from disk ran."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_the_payload_runs_when_instantiated_unchecked(tmp_path):
+    """The hostile node below is live: Hydra's own block list lets it through."""
+    from hydra.utils import instantiate
+
+    run_dir, marker = hostile_run(tmp_path, {})
+    evil = tmp_path / "evil.pt"
+    evil.write_bytes(pickle.dumps(_Payload(marker)))
+    with pytest.raises(Exception):
+        instantiate({"_target_": "torch.load", "f": str(evil), "weights_only": False})
+    assert marker.exists()
+
+
 @pytest.mark.parametrize("command", ["trajpred.rescore", "trajpred.export", "trajpred.plot"])
 def test_clis_refuse_a_hostile_run_without_running_its_payload(tmp_path, command):
     marker = tmp_path / "PAYLOAD_RAN"
-    payload = {"_target_": "builtins.exec", "_args_": [f"open({str(marker)!r}, 'w').write('x')"]}
+    evil = tmp_path / "evil.pt"
+    evil.write_bytes(pickle.dumps(_Payload(marker)))
+    payload = {"_target_": "torch.load", "f": str(evil), "weights_only": False}
     run_dir, _ = hostile_run(tmp_path, payload)
     proc = subprocess.run([sys.executable, "-m", command, str(run_dir)], cwd=REPO, capture_output=True, text=True,
                           timeout=300)
