@@ -12,6 +12,14 @@ from trajpred.data.shards import read_manifest
 from trajpred.errors import DataError
 
 
+def _load_shard(path: Path) -> dict:
+    try:
+        return torch.load(path, weights_only=True)
+    except Exception as err:  # truncated or foreign files fail in many ways inside torch
+        raise DataError(f"{path}: damaged preprocessed shard ({type(err).__name__}); "
+                        "rerun to rebuild the dataset, or delete its folder") from None
+
+
 class ShardDataset(Dataset):
     """Samples of one split, loaded from its shard files into memory.
 
@@ -28,7 +36,7 @@ class ShardDataset(Dataset):
         if split not in manifest["shards"]:
             raise DataError(f"{root}/manifest.json: no split {split!r}; expected one of {sorted(manifest['shards'])}")
         self.root, self.split, self.manifest = root, split, manifest
-        parts = [torch.load(root / name, weights_only=True) for name in manifest["shards"][split]]
+        parts = [_load_shard(root / name) for name in manifest["shards"][split]]
         node_keys = ("x", "obs_mask", "y", "fut_mask", "static")
         graph_keys = ("origin", "flip", "meta")
         self._nodes = {k: torch.cat([p[k] for p in parts]) for k in node_keys}

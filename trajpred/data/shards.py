@@ -25,26 +25,42 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import xxhash
 
 from trajpred.data.preprocess import SPLITS, preprocess_recording
 from trajpred.data.protocol import Protocol
 from trajpred.errors import DataError
 
 #: Bump when preprocessing output changes meaning, so old caches rebuild.
-PREPROCESS_VERSION = 1
+PREPROCESS_VERSION = 2
 MANIFEST = "manifest.json"
 #: Raw files whose change rebuilds a dataset: levelX / INTERACTION CSVs, ETH/UCY text files.
 RAW_SUFFIXES = (".csv", ".txt")
 
 
+def file_digest(path: Path) -> str:
+    """xxh3-64 of a file's content (GB/s: cheap beside reading the data at all)."""
+    h = xxhash.xxh3_64()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) -> str:
-    """Hash of the settings and of every raw data file's name, size and mtime."""
+    """Hash of the settings and of every raw data file's name and content.
+
+    Content, not size and mtime: an edit that keeps both must still rebuild.
+    """
     h = hashlib.sha256()
     h.update(json.dumps({"v": PREPROCESS_VERSION, "protocol": protocol.to_dict(), "recordings": list(recordings)},
                         sort_keys=True).encode())
     for path in sorted(p for p in raw_dir.rglob("*") if p.suffix in RAW_SUFFIXES):
-        st = path.stat()
-        h.update(f"{path.relative_to(raw_dir)}:{st.st_size}:{st.st_mtime_ns}\n".encode())
+        try:
+            digest = file_digest(path)
+        except OSError as err:
+            raise DataError(f"{path}: cannot read: {err.strerror}") from None
+        h.update(f"{path.relative_to(raw_dir)}:{digest}\n".encode())
     return h.hexdigest()
 
 
@@ -100,10 +116,29 @@ def _process_one(args: tuple[Callable, str, int, Protocol]) -> dict[str, np.ndar
 
 
 def read_manifest(out_dir: Path) -> dict | None:
+    """The dataset's manifest, or None where it is missing, unreadable or not a manifest's shape."""
     try:
-        return json.loads((out_dir / MANIFEST).read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
+        manifest = json.loads((out_dir / MANIFEST).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
+    shape_ok = (isinstance(manifest, dict) and isinstance(manifest.get("counts"), dict)
+                and isinstance(manifest.get("shards"), dict)
+                and all(isinstance(v, list) for v in manifest["shards"].values())
+                and isinstance(manifest.get("checksums"), dict))
+    return manifest if shape_ok else None
+
+
+def damaged_shard(out_dir: Path, manifest: dict) -> str | None:
+    """The first shard whose content does not match its recorded checksum (or is missing), else None."""
+    for names in manifest["shards"].values():
+        for name in names:
+            path = out_dir / name
+            try:
+                if file_digest(path) != manifest["checksums"].get(name):
+                    return name
+            except OSError:
+                return name
+    return None
 
 
 def build_dataset(
@@ -135,15 +170,20 @@ def build_dataset(
         raise DataError(f"{raw_dir}: no recordings to preprocess")
     digest = inputs_hash(raw_dir, recordings, protocol)
     manifest = read_manifest(out_dir)
+    if manifest is None and (out_dir / MANIFEST).exists():
+        log(f"{out_dir / MANIFEST}: unreadable or malformed manifest; rebuilding the dataset")
     if manifest is not None and manifest.get("hash") == digest:
-        log(f"up-to-date dataset {out_dir}: " + ", ".join(f"{s} {manifest['counts'][s]}" for s in SPLITS) + " samples")
-        return manifest
+        damaged = damaged_shard(out_dir, manifest)
+        if damaged is None:
+            log(f"up-to-date dataset {out_dir}: " + ", ".join(f"{s} {manifest['counts'][s]}" for s in SPLITS) + " samples")
+            return manifest
+        log(f"{out_dir / damaged}: shard does not match its checksum in the manifest; rebuilding the dataset")
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     # Parallel sweep jobs may prepare the same dataset: one builds, the others wait and reuse.
     with open(out_dir.parent / f".{out_dir.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         manifest = read_manifest(out_dir)
-        if manifest is not None and manifest.get("hash") == digest:
+        if manifest is not None and manifest.get("hash") == digest and damaged_shard(out_dir, manifest) is None:
             return manifest
         return _build(read=read, recordings=recordings, raw_dir=raw_dir, protocol=protocol, out_dir=out_dir,
                       digest=digest, workers=workers, shard_size=shard_size, log=log)
@@ -163,6 +203,7 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         shards: dict[str, list[str]] = {}
+        checksums: dict[str, str] = {}
         counts: dict[str, int] = {}
         for code, split in enumerate(SPLITS):
             idx = np.flatnonzero(arrays["split"] == code)
@@ -172,6 +213,7 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
                 name = f"{split}_{k:03d}.pt"
                 torch.save(pack(_select(arrays, idx[lo : lo + shard_size]), protocol.obs_len), tmp / name)
                 shards[split].append(name)
+                checksums[name] = file_digest(tmp / name)
         manifest = {
             "version": PREPROCESS_VERSION,
             "hash": digest,
@@ -180,6 +222,7 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
             "raw_dir": str(raw_dir),
             "counts": counts,
             "shards": shards,
+            "checksums": checksums,
         }
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
         if out_dir.exists():
