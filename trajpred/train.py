@@ -11,6 +11,8 @@ Every run directory (Hydra's output dir) ends up holding:
 from __future__ import annotations
 
 import json
+import os
+import socket
 import subprocess
 import sys
 import traceback
@@ -130,6 +132,9 @@ def main(cfg: DictConfig) -> dict:
         "scored": cfg.system.get("scored", "all"),
         "git_commit": git_commit(),
         "metrics": {},
+        # Who runs it: a report can tell a killed run (process gone) from one in progress.
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
     }
     write_json_atomic(run_dir / "metrics.json", record)
     dataset = str(cfg.data.name)

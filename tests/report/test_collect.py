@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 from trajpred.report.collect import COLUMNS, collect_runs, find_metrics_files, status_of_runs
@@ -81,3 +82,23 @@ def test_status_of_runs_prefers_ok(tmp_path: Path, make_run, metrics) -> None:
         ("table2", "H2", "sim_highway", 1): "running",
         ("table1", "cv", "highd", 0): "ok",
     }  # the run with no table and the unreadable file cannot be keyed
+
+
+def test_a_running_record_whose_process_is_gone_counts_as_killed(make_run, metrics, tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    from trajpred.report.collect import collect_runs, status_of_runs
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    host = socket.gethostname()
+    make_run("killed", status="running", pid=dead.pid, host=host)
+    make_run("alive", status="running", seed=1, pid=os.getpid(), host=host)
+    make_run("elsewhere", status="running", seed=2, pid=dead.pid, host=host + "-other")
+    make_run("old", status="running", seed=3)  # a record from before pids were written
+    runs = collect_runs([tmp_path / "outputs"]).set_index("seed")
+    assert runs.loc[0, "status"] == "failed" and runs.loc[0, "error"].startswith("killed: its process")
+    assert [runs.loc[s, "status"] for s in (1, 2, 3)] == ["running"] * 3
+    assert status_of_runs([tmp_path / "outputs"])[("table2", "H8", "sim_highway", 0)] == "failed"
