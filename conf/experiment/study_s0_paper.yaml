@@ -5,6 +5,19 @@ defaults:
   - override /encoder: mixed
   - override /decoder: graph
   - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: false
+encoder:
+  relative: false
+  zero_head: false
+dynamics:
+  structure: free
+  integrator: euler
+decoder:
+  stable: false
+system:
+  point_weight: 0.0
 table: study
 row: s0_paper
 label: H8 as in the paper

@@ -5,10 +5,19 @@ defaults:
   - override /encoder: mixed
   - override /decoder: graph
   - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
 model:
   relative_state: true
 encoder:
   relative: true
+  zero_head: false
+dynamics:
+  structure: free
+  integrator: euler
+decoder:
+  stable: false
+system:
+  point_weight: 0.0
 table: study
 row: s1_invariant
 label: + invariant frame and inputs

@@ -6,6 +6,7 @@ defaults:
   - override /encoder: mixed
   - override /decoder: graph
   - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
 model:
   relative_state: true
 encoder:
@@ -13,8 +14,11 @@ encoder:
   zero_head: true
 dynamics:
   structure: kinematic
+  integrator: euler
 decoder:
   stable: true
+system:
+  point_weight: 0.0
 table: study
 row: s2_stable
 label: + stable by construction, CV start

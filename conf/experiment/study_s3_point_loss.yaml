@@ -5,6 +5,7 @@ defaults:
   - override /encoder: mixed
   - override /decoder: graph
   - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
 model:
   relative_state: true
 encoder:
@@ -12,6 +13,7 @@ encoder:
   zero_head: true
 dynamics:
   structure: kinematic
+  integrator: euler
 decoder:
   stable: true
 system:
