@@ -1,5 +1,5 @@
 # Linear state-space dynamics s' = A s + B u (eq. 3), Euler step; analytic EKF Jacobian.
 _target_: trajpred.models.dynamics.LinearSSMDynamics
 _partial_: true
-structure: free  # kinematic: A = [[0, I], [0, -D]], damping learned, stable step
+structure: kinematic  # A = [[0, I], [0, -D]], damping learned, stable step; free: the paper's free A
 integrator: euler  # heun | rk4 (EKF Jacobian of the same step)

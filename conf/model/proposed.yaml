@@ -8,4 +8,4 @@ dynamics: ${dynamics}
 pred_len: ${data.pred_len}
 dt: ${tp.div:1.0,${data.sample_rate}}
 control_dim: 16
-relative_state: false  # true: dynamics on the state relative to the last observed position
+relative_state: true  # dynamics on the state relative to the last observed position; false: the paper
