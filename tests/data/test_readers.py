@@ -3,6 +3,7 @@ malformed case, and the real header samples in ../shared/data/formats."""
 from __future__ import annotations
 
 import math
+import os
 import shutil
 from pathlib import Path
 
@@ -601,3 +602,35 @@ def test_per_track_gradient_matches_np_gradient_per_block() -> None:
     blocks = np.split(values, np.cumsum(lengths)[:-1])
     want = np.concatenate([np.gradient(b, 0.2) if len(b) > 1 else np.zeros(1) for b in blocks])
     np.testing.assert_allclose(got, want)
+
+
+def test_non_utf8_header_is_a_one_line_error(tmp_path: Path) -> None:
+    from trajpred.data.readers.csvio import read_table
+
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(b"frame,x\xff\n1,2\n")
+    with pytest.raises(DataError, match=r"bad\.csv: not UTF-8 text"):
+        read_table(bad, expected_header=("frame", "x"), integer=("frame",))
+    late = tmp_path / "late.csv"
+    late.write_bytes(b"frame,x\n" + b"1,2\n" * 5000 + b"1,\xff\n")
+    with pytest.raises(DataError, match=r"late\.csv: not a well-formed CSV file"):
+        read_table(late, expected_header=("frame", "x"), integer=("frame",), numeric=("x",))
+
+
+def test_unreadable_file_is_a_one_line_error(tmp_path: Path, monkeypatch) -> None:
+    import builtins
+
+    from trajpred.data.readers.csvio import read_table
+
+    locked = tmp_path / "locked.csv"
+    locked.write_text("frame,x\n1,2\n")
+    real_open = builtins.open
+
+    def denying_open(file, *args, **kwargs):  # root reads any file: deny this one as a permission would
+        if str(file) == str(locked):
+            raise PermissionError(13, "Permission denied", str(file))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", denying_open)
+    with pytest.raises(DataError, match=r"locked\.csv: cannot read: Permission denied"):
+        read_table(locked, expected_header=("frame", "x"), integer=("frame",))

@@ -47,8 +47,13 @@ def read_header(path: Path) -> list[str]:
     Returns:
         The names in file order; ``[]`` for an empty file.
     """
-    with open(path, encoding="utf-8-sig", newline="") as fh:
-        first = fh.readline()
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            first = fh.readline()
+    except UnicodeDecodeError as err:
+        raise DataError(f"{path}: not UTF-8 text (byte {err.start} of the header line); expected a CSV file") from None
+    except OSError as err:
+        raise DataError(f"{path}: cannot read: {err.strerror}") from None
     if not first.strip():
         return []
     return [_clean(name) for name in first.rstrip("\r\n").split(",")]
@@ -92,6 +97,8 @@ def read_table(
         # e.g. "Expected 25 fields in line 7, saw 26": pandas names the line.
         detail = " ".join(str(err).split())
         raise DataError(f"{path}: not a well-formed CSV file: {detail}") from None
+    except OSError as err:
+        raise DataError(f"{path}: cannot read: {err.strerror}") from None
     frame = _drop_trailing_blank_rows(frame)
 
     out: dict[str, np.ndarray] = {}
