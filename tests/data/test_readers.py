@@ -388,8 +388,9 @@ def test_bad_values(tmp_path: Path, column: str, value: str, expect: str) -> Non
 
 def test_bad_class(tmp_path: Path) -> None:
     round_files(tmp_path, meta=[
-        dict(trackId=0, initialFrame=100, finalFrame=101, numFrames=2, **{"class": "car"}),
-        dict(trackId=1, initialFrame=101, finalFrame=101, numFrames=1, **{"class": "hovercraft"}),
+        dict(trackId=0, initialFrame=100, finalFrame=101, numFrames=2, width=1.8, length=4.5, **{"class": "car"}),
+        dict(trackId=1, initialFrame=101, finalFrame=101, numFrames=1, width=1.8, length=4.5,
+             **{"class": "hovercraft"}),
     ])
     with pytest.raises(DataError, match=r"09_tracksMeta\.csv: column 'class', line 3: unknown class 'hovercraft'; "
                                         r"valid labels.*pedestrian/bicycle"):
@@ -406,8 +407,8 @@ def test_bad_agent_type(tmp_path: Path) -> None:
 
 def test_frame_gap(tmp_path: Path) -> None:
     tracks = [dict(trackId=0, frame=f) for f in (100, 101, 103)] + [dict(trackId=1, frame=101)]
-    meta = [dict(trackId=0, initialFrame=100, finalFrame=103, numFrames=3, **{"class": "car"}),
-            dict(trackId=1, initialFrame=101, finalFrame=101, numFrames=1, **{"class": "car"})]
+    meta = [dict(trackId=0, initialFrame=100, finalFrame=103, numFrames=3, width=1.8, length=4.5, **{"class": "car"}),
+            dict(trackId=1, initialFrame=101, finalFrame=101, numFrames=1, width=1.8, length=4.5, **{"class": "car"})]
     round_files(tmp_path, tracks=tracks, meta=meta, rec={"duration": 0.12})
     with pytest.raises(DataError, match=r"09_tracks\.csv: track id '0': frames jump from 101 to 103 \(lines 3 and 4\)"):
         read_recording("round", tmp_path, "09")
@@ -586,7 +587,7 @@ def test_text_columns_with_spaced_header_keep_string_ids(tmp_path: Path) -> None
     path = tmp_path / "vehicle_tracks_000.csv"
     lines = path.read_text().splitlines()
     lines[0] = lines[0].replace("track_id", " track_id ")
-    path.write_text("\r\n".join(lines))
+    path.write_bytes("\r\n".join(lines).encode())
     rec = read_recording("interaction", tmp_path, "000")
     assert rec.agents["track_id"].tolist() == ["2", "10"]
 
@@ -634,3 +635,31 @@ def test_unreadable_file_is_a_one_line_error(tmp_path: Path, monkeypatch) -> Non
     monkeypatch.setattr(builtins, "open", denying_open)
     with pytest.raises(DataError, match=r"locked\.csv: cannot read: Permission denied"):
         read_table(locked, expected_header=("frame", "x"), integer=("frame",))
+
+
+@pytest.mark.parametrize(
+    "where, column, value",
+    [("tracks", "xCenter", "1e30"), ("tracks", "yCenter", "-2e5"), ("tracks", "xVelocity", "500"),
+     ("tracks", "yAcceleration", "-80"), ("meta", "width", "0"), ("meta", "length", "-4.5"), ("meta", "width", "45")],
+)
+def test_physically_impossible_values_are_refused(tmp_path: Path, where: str, column: str, value: str) -> None:
+    round_files(tmp_path)
+    path = tmp_path / ("09_tracks.csv" if where == "tracks" else "09_tracksMeta.csv")
+    lines = path.read_bytes().decode().split("\r\n")
+    header = lines[0].split(",")
+    fields = lines[2].split(",")
+    fields[header.index(column)] = value
+    lines[2] = ",".join(fields)
+    path.write_bytes("\r\n".join(lines).encode())
+    with pytest.raises(DataError, match=rf"{path.name}: column '{column}', line 3: value .* is outside the physical bounds"):
+        read_recording("round", tmp_path, "09")
+
+
+def test_scene_centre_fallback_ignores_a_stray_track() -> None:
+    from trajpred.data.preprocess import scene_centre
+    from trajpred.data.protocol import Protocol
+
+    tracks = pd.DataFrame({"x": [1.0, 2.0, 3.0, 9e4], "y": [-1.0, 0.0, 1.0, 9e4]})
+    rec = Recording(source="interaction", name="x", frame_rate=10.0, location=0, tracks=tracks,
+                    agents=pd.DataFrame())
+    np.testing.assert_allclose(scene_centre(rec, Protocol(source="interaction", obs_len=15)), [2.5, 0.5])

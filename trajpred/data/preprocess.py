@@ -63,13 +63,16 @@ def split_of_frames(first: int, last: int, protocol: Protocol) -> tuple[np.ndarr
 
 
 def scene_centre(rec: Recording, protocol: Protocol) -> np.ndarray:
-    """p0 of a non-highD recording: the override, MTP-GO's table, else the mean position."""
+    """p0 of a non-highD recording: the override, MTP-GO's table, else the median position.
+
+    The median, not the mean: one stray track far away must not move the frame.
+    """
     if protocol.scene_centre is not None:
         return np.asarray(protocol.scene_centre, dtype=np.float64)
     known = known_scene_centre(rec.source, rec.location, rec.name)
     if known is not None:
         return np.asarray(known, dtype=np.float64)
-    return rec.tracks[["x", "y"]].to_numpy().mean(axis=0)
+    return np.median(rec.tracks[["x", "y"]].to_numpy(), axis=0)
 
 
 def _lane_context(y: np.ndarray, markings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

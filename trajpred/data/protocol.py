@@ -60,7 +60,7 @@ class Protocol:
             one split's blocks, so no frame is seen by two splits.
         split_seed: seed of that assignment.
         scene_centre: p0 override (x, y) for round/ind/interaction; None looks
-            it up with :func:`known_scene_centre`, falling back to the mean position of
+            it up with :func:`known_scene_centre`, falling back to the median position of
             the recording.
         windows: ``"target"`` (MTP-GO): one sample per target agent and
             window, with its ``max_neighbours`` nearest neighbours within

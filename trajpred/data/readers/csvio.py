@@ -18,7 +18,7 @@ too few fields still fails, as its missing values are empty.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +66,7 @@ def read_table(
     integer: Sequence[str] = (),
     numeric: Sequence[str] = (),
     text: Sequence[str] = (),
+    bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> pd.DataFrame:
     """Read and validate selected columns of a CSV file.
 
@@ -76,6 +77,8 @@ def read_table(
         numeric: columns that must hold finite numbers -> ``float64``.
         text: columns that must be non-empty -> ``object`` arrays of stripped
             ``str``.
+        bounds: numeric column -> inclusive ``(low, high)`` its values must lie in
+            (:mod:`~trajpred.data.readers.bounds`).
 
     Returns:
         DataFrame with exactly the requested columns (integer, numeric, text
@@ -108,7 +111,18 @@ def read_table(
         out[name] = _finite_numbers(path, name, frame[name])
     for name in text:
         out[name] = _non_empty_text(path, name, frame[name])
+    for name, (low, high) in (bounds or {}).items():
+        check_range(out[name], path=path, column=name, low=low, high=high, lines=np.arange(len(frame)) + FIRST_DATA_LINE)
     return pd.DataFrame(out, index=pd.RangeIndex(len(frame)))
+
+
+def check_range(values: np.ndarray, *, path: Path, column: str, low: float, high: float, lines: np.ndarray) -> None:
+    """Raise at the first value outside ``[low, high]``, naming file, column and line."""
+    bad = (values < low) | (values > high)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(f"{path}: column {column!r}, line {int(lines[row])}: value {values[row]:g} is outside the "
+                        f"physical bounds [{low:g}, {high:g}]")
 
 
 def _clean(name: str) -> str:

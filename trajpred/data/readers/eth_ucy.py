@@ -33,6 +33,8 @@ import pandas as pd
 from trajpred.data.recording import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH, Recording
 from trajpred.errors import DataError
 
+from .bounds import POSITION_M
+from .csvio import check_range
 from .assemble import (
     agents_frame,
     per_track_backward_difference,
@@ -143,6 +145,8 @@ def _read_rows(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             row = int(np.flatnonzero(fractional)[0])
             raise DataError(f"{path}: column {COLUMNS[col]!r}, line {lines[row]}: expected a whole number, "
                             f"got {raw[row, col]!r}")
+    for col in (2, 3):
+        check_range(values[:, col], path=path, column=COLUMNS[col], low=POSITION_M[0], high=POSITION_M[1], lines=lines)
     return values[:, 0], values[:, 1], values[:, 2:4], lines
 
 

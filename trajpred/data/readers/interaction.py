@@ -41,6 +41,7 @@ from .assemble import (
     tracks_frame,
     velocity_heading,
 )
+from .bounds import bounds
 from .csvio import FIRST_DATA_LINE, read_table
 
 VEHICLE_FILE = "vehicle_tracks_{stem}.csv"
@@ -166,6 +167,7 @@ def _read_vehicles(path: Path) -> pd.DataFrame:
         integer=("frame_id",),
         numeric=("timestamp_ms", "x", "y", "vx", "vy", "psi_rad", "length", "width"),
         text=("track_id", "agent_type"),
+        bounds=bounds(position=("x", "y"), speed=("vx", "vy"), size=("length", "width")),
     )
     return _with_provenance(table, path=path, file=0)
 
@@ -178,6 +180,7 @@ def _read_pedestrians(path: Path) -> pd.DataFrame:
         integer=("frame_id",),
         numeric=("timestamp_ms", "x", "y", "vx", "vy"),
         text=("track_id", "agent_type"),
+        bounds=bounds(position=("x", "y"), speed=("vx", "vy")),
     )
     table["psi_rad"] = np.nan
     table["length"] = PEDESTRIAN_LENGTH

@@ -35,6 +35,7 @@ from .assemble import (
     track_spans,
     tracks_frame,
 )
+from .bounds import bounds
 from .csvio import FIRST_DATA_LINE, file_line, read_table
 
 LEVELX_SOURCES: tuple[str, ...] = ("highd", "round", "ind")
@@ -184,6 +185,7 @@ def read_tracks_meta(path: str | Path, source: str) -> pd.DataFrame:
         integer=integer,
         numeric=("width", "height") if highd else ("width", "length"),
         text=("class",),
+        bounds=bounds(size=("width", "height") if highd else ("width", "length")),
     )
     ids = table[id_col].to_numpy()
     dup = pd.Index(ids).duplicated()
@@ -310,6 +312,8 @@ def _read_tracks(path: Path, source: str) -> pd.DataFrame:
             expected_header=HIGHD_TRACKS_HEADER,
             integer=("frame", "id", "laneId"),
             numeric=("x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration"),
+            bounds=bounds(position=("x", "y"), size=("width", "height"), speed=("xVelocity", "yVelocity"),
+                          acceleration=("xAcceleration", "yAcceleration")),
         )
     else:
         table = read_table(
@@ -319,6 +323,8 @@ def _read_tracks(path: Path, source: str) -> pd.DataFrame:
             numeric=(
                 "xCenter", "yCenter", "heading", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration",
             ),  # fmt: skip
+            bounds=bounds(position=("xCenter", "yCenter"), speed=("xVelocity", "yVelocity"),
+                          acceleration=("xAcceleration", "yAcceleration")),
         )
     require_rows(len(table), path=path, what="empty recording")
     return table
