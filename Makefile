@@ -9,7 +9,9 @@ OVERRIDES ?=
 
 # ETH/UCY: the folder with one sub-folder per held-out scene (the shared copy when it is there).
 ETH_UCY_DIR ?= $(abspath $(wildcard ../shared/data/eth_ucy))
+ifneq ($(ETH_UCY_DIR),)
 export ETH_UCY_DIR
+endif
 ETHUCY_SEEDS ?= 0,1,2
 ETHUCY_PRESET ?= sweep
 JOBS ?= 2
@@ -25,7 +27,7 @@ STUDY_PRESET ?= sweep
 
 # Install into the active environment unless trajpred is already importable from here.
 install:
-	@$(PYTHON) -c "import trajpred, lightning, torch_geometric, hydra, sumo" 2>/dev/null || \
+	@$(PYTHON) -c "import trajpred, lightning, torch_geometric, hydra, sumo, xxhash" 2>/dev/null || \
 		$(PYTHON) -m pip install -e '.[test]'
 
 run: install

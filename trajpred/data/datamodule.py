@@ -65,6 +65,8 @@ class TrajectoryDataModule(L.LightningDataModule):
             if protocol.get(key) is not None:
                 protocol[key] = tuple(protocol[key])
         self.protocol = Protocol(source=source, **protocol)
+        if raw_dir is not None and not str(raw_dir).strip():
+            raw_dir = None  # an empty $..._DIR means unset
         if raw_dir is None and simulation is None:
             raise ConfigError(f"data={name}: set data.raw_dir=/path/to/{source} recordings (or ${name.upper()}_DIR)")
         self.name = name
