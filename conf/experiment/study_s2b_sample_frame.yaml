@@ -1,0 +1,25 @@
+# @package _global_
+# Model study, step 2 without step 1: stable by construction and CV start, but the paper's
+# sample-frame states, free A and absolute encoder inputs (rounD-style frames are centred on
+# the roundabout, where a free A can couple acceleration to position).
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: false
+encoder:
+  relative: false
+  zero_head: true
+dynamics:
+  structure: free
+  integrator: euler
+decoder:
+  stable: true
+system:
+  point_weight: 0.0
+table: study
+row: s2b_sample_frame
+label: stable by construction, CV start, sample frame
