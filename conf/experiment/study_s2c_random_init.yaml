@@ -1,0 +1,24 @@
+# @package _global_
+# Model study, step 2 without the CV start: invariant frame and inputs, kinematic A, stable control evolution,
+# with the default (random) init of the encoder head.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+encoder:
+  relative: true
+  zero_head: false
+dynamics:
+  structure: kinematic
+  integrator: euler
+decoder:
+  stable: true
+system:
+  point_weight: 0.0
+table: study
+row: s2c_random_init
+label: + stable by construction, default init (no CV start)
