@@ -8,4 +8,4 @@ d_state: 10
 d_conv: 4
 expand: 4
 relative: true  # translation-invariant inputs (positions relative to the agent's last one, neighbour offsets on edges); false: the paper
-zero_head: true  # u_0 = 0 at init, the rollout starts as constant velocity; false: default init (the paper)
+zero_head: false  # true: u_0 = 0 at init, the rollout starts as constant velocity (study s2: worse on roundabouts)
