@@ -29,6 +29,17 @@ def one_thread():
 
 @pytest.fixture(scope="module")
 def proposed_run(tmp_path_factory) -> Path:
+    """A trained run of the paper's formulation, whose exported matrices are its raw parameters."""
+    return _trained_run(tmp_path_factory, "dynamics.structure=free", "decoder.stable=false")
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory) -> Path:
+    """A trained run of the default proposed model (kinematic A, stable A3)."""
+    return _trained_run(tmp_path_factory)
+
+
+def _trained_run(tmp_path_factory, *extra: str) -> Path:
     tmp = tmp_path_factory.mktemp("export_plot")
     raw = tmp / "raw"
     for i, name in enumerate(("00", "01")):
@@ -39,7 +50,7 @@ def proposed_run(tmp_path_factory) -> Path:
          "data.stride=25", "data.num_workers=0", "data.preprocess_workers=1", "preset=tiny", "model=proposed",
          "encoder.hidden=16", "model.control_dim=8", "trainer.limit_train_batches=1",
          "trainer.limit_val_batches=1", "trainer.limit_test_batches=1",
-         f"cache_dir={tmp / 'cache'}", f"hydra.run.dir={run_dir}"],
+         f"cache_dir={tmp / 'cache'}", f"hydra.run.dir={run_dir}", *extra],
         cwd=REPO, capture_output=True, text=True, timeout=300,
         env={**os.environ, "OMP_NUM_THREADS": "1"})  # tiny batches: one thread is far faster on a busy machine
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -177,3 +188,16 @@ def test_rescore_reproduces_the_run_and_keeps_the_old_metrics(proposed_run, tmp_
     assert rescore_main([str(failed)]) == 2
     assert "only finished runs can be rescored" in capsys.readouterr().err
     assert json.loads((failed / "metrics.json").read_text()) == {"status": "failed", "metrics": {}}
+
+
+def test_export_of_the_default_model_gives_its_effective_stable_matrices(default_run, tmp_path):
+    from trajpred.export import export_run
+
+    paths = export_run(default_run, scenes=1, out=tmp_path / "export", log=lambda *_: None)
+    mats = torch.load(paths["pt"], weights_only=True)["matrices"]
+    a, a3 = mats["A"].double(), mats["A3"].double()
+    torch.testing.assert_close(a[:, :2], torch.zeros(4, 2, dtype=torch.float64))  # A never reads positions
+    torch.testing.assert_close(a[:2, 2:], torch.eye(2, dtype=torch.float64))
+    dt = 0.2
+    assert torch.linalg.eigvals(torch.eye(4, dtype=torch.float64) + a * dt).abs().max() <= 1 + 1e-9
+    assert torch.linalg.matrix_norm(a3, ord=2) <= 1 + 1e-6
