@@ -14,6 +14,8 @@ Used by ``python -m trajpred.export`` and ``python -m trajpred.plot``.
 """
 from __future__ import annotations
 
+import inspect
+
 import json
 import os
 from collections.abc import Sequence
@@ -22,7 +24,7 @@ from typing import NamedTuple
 
 import torch
 from torch import Tensor
-from hydra.utils import instantiate
+from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch_geometric.data import Batch, Data
 
@@ -97,9 +99,6 @@ def check_targets(node, *, path: Path, key: str = "") -> None:
 
 
 def _check_target(target, *, path: Path, key: str) -> None:
-    import inspect
-
-    from hydra.utils import get_object
 
     name = str(target)
     if name in ALLOWED_TARGETS:

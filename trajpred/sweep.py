@@ -39,10 +39,8 @@ def experiments(table: str) -> dict[str, str]:
     return {row: exp for row, exp in rows.items() if (conf / f"{exp}.yaml").exists()}
 
 
-def data_grid(table: str, datasets: list[str], scenes: list[str]) -> list[str]:
+def data_grid(datasets: list[str], scenes: list[str]) -> list[str]:
     """The sweep's data overrides: the datasets; ``eth_ucy`` runs every scene of ``scenes``."""
-    if table == "ethucy":
-        datasets = ["eth_ucy"]
     grid = [f"data={','.join(datasets)}"]
     if "eth_ucy" in datasets:
         if len(datasets) > 1:
@@ -58,7 +56,7 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
     cmd = [
         sys.executable, str(REPO / "run.py"), "--multirun",
         f"experiment={','.join(exps.values())}",
-        *data_grid(table, datasets, list(scenes)),
+        *data_grid(datasets, list(scenes)),
         f"seed={','.join(str(s) for s in seeds)}",
         f"preset={preset}",
         "skip_if_done=true",

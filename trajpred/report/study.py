@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
 
 import pandas as pd
 
 from trajpred.atomic import write_text_atomic
-from trajpred.report.tables import DASH, fmt_number
+from trajpred.report.tables import fmt_mean_std, fmt_number
 
 NAME = "study"
 SHOWN = ("ADE", "FDE", "ANLL")
@@ -57,18 +56,12 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame.from_records(records)
 
 
-def _cell(mean: Optional[float], std: Optional[float], decimals: int) -> str:
-    if mean is None or math.isnan(mean):
-        return DASH
-    return fmt_number(mean, decimals) + ("" if std is None or math.isnan(std) else f" ± {fmt_number(std, decimals)}")
-
-
 def render_markdown(frame: pd.DataFrame, decimals: int = 3) -> str:
     out = ["## Model study (test split)", ""]
     for dataset, block in frame.groupby("dataset", sort=True):
         out += [f"### {dataset}", "", "| Variant | ADE | FDE | ANLL | worst-seed ADE | Seeds |", "|---|--:|--:|--:|--:|--:|"]
         for r in block.itertuples(index=False):
-            cells = [_cell(getattr(r, m), getattr(r, f"{m}_std"), decimals) for m in SHOWN]
+            cells = [fmt_mean_std(getattr(r, m), getattr(r, f"{m}_std"), decimals) for m in SHOWN]
             out.append(f"| {r.label} | " + " | ".join(cells) + f" | {fmt_number(r.worst_ADE, decimals)} | {r.seeds} |")
         out.append("")
     out.append("Mean ± sample std (ddof=1) over seeds; each step adds one fix to the step before it.")

@@ -128,6 +128,15 @@ def fmt_number(value: float, decimals: int) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
 
+def fmt_mean_std(mean: Optional[float], std: Optional[float], decimals: int, pm: str = " ± ") -> str:
+    """``mean ± std`` at fixed decimals; a missing (None/NaN) mean is a dash, a missing std is left out."""
+    if mean is None or math.isnan(mean):
+        return DASH
+    if std is None or math.isnan(std):
+        return fmt_number(mean, decimals)
+    return f"{fmt_number(mean, decimals)}{pm}{fmt_number(std, decimals)}"
+
+
 def _dataset_sort_key(dataset: str) -> tuple[int, str]:
     order = DATASET_ORDER.index(dataset) if dataset in DATASET_ORDER else len(DATASET_ORDER)
     return order, dataset
