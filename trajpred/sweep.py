@@ -17,12 +17,16 @@ import sys
 from pathlib import Path
 
 from trajpred.data.readers.eth_ucy import SCENES
+from trajpred.errors import TrajpredError
+from trajpred.ownership import exclusive
 from trajpred.report import ethucy, study
 from trajpred.report.collect import collect_runs, status_of_runs
 from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
 from trajpred.report.tables import build_table, render_terminal, write_table
 
 REPO = Path(__file__).resolve().parents[1]
+#: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
+SWEEP_LOCK = ".sweep.lock"
 
 
 def experiments(table: str) -> dict[str, str]:
@@ -108,7 +112,14 @@ def main(argv: list[str] | None = None) -> int:
     if todo:
         cmd = sweep_command(table=args.table, datasets=datasets, seeds=seeds, preset=args.preset, out=out,
                             jobs=args.jobs, extra=args.overrides, rows=list(rows), scenes=scenes)
-        proc = subprocess.run(cmd, cwd=REPO)
+        try:
+            # Two sweeps into one --out interleave Lightning's CSV logs: the second refuses.
+            with exclusive(out / SWEEP_LOCK, busy=f"--out {out}: another sweep is writing there; "
+                                                  "wait for it to finish or pass another --out"):
+                proc = subprocess.run(cmd, cwd=REPO)
+        except TrajpredError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
         if proc.returncode != 0:
             print(f"sweep exited with status {proc.returncode}; the table shows what finished", file=sys.stderr)
     if args.table == "study":

@@ -29,9 +29,12 @@ from omegaconf.errors import MissingMandatoryValue
 
 from trajpred.atomic import write_json_atomic
 from trajpred.errors import TrajpredError
+from trajpred.ownership import exclusive
 
 METRIC_NAMES = ("ADE", "FDE", "MR", "APDE", "ANLL", "FNLL")
 REPO_ROOT = Path(__file__).resolve().parents[1]
+#: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
+RUN_LOCK = ".run.lock"
 
 
 def git_commit() -> str | None:
@@ -53,7 +56,7 @@ def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -
 
 def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
     """Build everything from ``cfg``, train (if the model learns), test; return test metrics."""
-    L.seed_everything(cfg.seed, workers=True)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)  # the seed is in metrics.json; stderr stays for errors
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     datamodule = instantiate(cfg.data)
@@ -107,10 +110,24 @@ def user_error(err: BaseException) -> TrajpredError | None:
 
 
 def main(cfg: DictConfig) -> dict:
-    """Hydra entry: run, then write ``metrics.json`` whatever happened."""
+    """Hydra entry: run, then write ``metrics.json`` whatever happened.
+
+    One process at a time per run directory: two sweeps into the same place
+    would interleave Lightning's CSV logs and overwrite each other's record.
+    """
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        with exclusive(run_dir / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here"):
+            return _run(cfg, hc, run_dir)
+    except TrajpredError as err:  # only the lock raises this far; the run's own errors are recorded in _run
+        print(f"error: {err}", file=sys.stderr)
+        if hc.mode != RunMode.MULTIRUN:
+            sys.exit(2)
+        return {"status": "failed", "error": str(err)}
+
+
+def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
     choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
     if cfg.get("skip_if_done"):
         try:

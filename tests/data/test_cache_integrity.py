@@ -35,7 +35,7 @@ def _reference(manifest: dict, root: Path) -> dict:
 
 def test_truncated_shard_is_rebuilt_with_a_notice(raw, tmp_path, capsys):
     first = round_dm(raw, tmp_path).prepare_data()
-    root = tmp_path / "processed" / "round"
+    root = round_dm(raw, tmp_path).processed_dir
     before = _reference(first, root)
     shard = root / first["shards"]["train"][0]
     shard.write_bytes(shard.read_bytes()[:100])
@@ -53,7 +53,7 @@ def test_truncated_shard_is_rebuilt_with_a_notice(raw, tmp_path, capsys):
 @pytest.mark.parametrize("content", ['{"counts": 3}', "[1, 2]", '{"hash": "x"}', "not json"])
 def test_malformed_manifest_is_rebuilt(raw, tmp_path, capsys, content):
     first = round_dm(raw, tmp_path).prepare_data()
-    (tmp_path / "processed" / "round" / "manifest.json").write_text(content)
+    (round_dm(raw, tmp_path).processed_dir / "manifest.json").write_text(content)
     capsys.readouterr()
     again = round_dm(raw, tmp_path).prepare_data()
     assert "malformed manifest; rebuilding" in capsys.readouterr().out

@@ -61,25 +61,39 @@ def test_batches_follow_the_sample_contract(raw, tmp_path):
 
 
 def test_cache_is_reused_and_a_changed_setting_reprocesses(raw, tmp_path):
-    first = round_dm(raw, tmp_path).prepare_data()
-    shard = tmp_path / "processed" / "round" / first["shards"]["train"][0]
+    dm = round_dm(raw, tmp_path)
+    first = dm.prepare_data()
+    shard = dm.processed_dir / first["shards"]["train"][0]
     mtime = shard.stat().st_mtime_ns
     again = round_dm(raw, tmp_path).prepare_data()
     assert again["hash"] == first["hash"] and shard.stat().st_mtime_ns == mtime
     changed = round_dm(raw, tmp_path, radius=20.0).prepare_data()
     assert changed["hash"] != first["hash"] and changed["protocol"]["radius"] == 20.0
-    leftovers = [p for p in (tmp_path / "processed").glob(".round.*") if p.suffix != ".lock"]
+    leftovers = [p for p in (tmp_path / "processed" / "round").glob(".*") if p.suffix != ".lock"]
     assert not leftovers  # no temporary or stale copies
 
 
+def test_two_settings_under_one_name_keep_their_own_valid_copy(raw, tmp_path, capsys):
+    coarse, fine = round_dm(raw, tmp_path, stride=25), round_dm(raw, tmp_path, stride=10)
+    assert coarse.processed_dir != fine.processed_dir
+    assert coarse.processed_dir.parent == fine.processed_dir.parent == tmp_path / "processed" / "round"
+    a, b = coarse.prepare_data(), fine.prepare_data()
+    assert b["counts"]["train"] > a["counts"]["train"]  # a finer stride gives more windows
+    capsys.readouterr()
+    assert round_dm(raw, tmp_path, stride=25).prepare_data()["hash"] == a["hash"]
+    assert round_dm(raw, tmp_path, stride=10).prepare_data()["hash"] == b["hash"]
+    out = capsys.readouterr().out
+    assert out.count("up-to-date dataset") == 2 and "preprocessed" not in out  # neither evicted the other
+
+
 def test_identical_inputs_give_identical_shards(raw, tmp_path):
-    a = round_dm(raw, tmp_path / "a").prepare_data()
-    b = round_dm(raw, tmp_path / "b").prepare_data()
+    dm_a, dm_b = round_dm(raw, tmp_path / "a"), round_dm(raw, tmp_path / "b")
+    a, b = dm_a.prepare_data(), dm_b.prepare_data()
     assert a["counts"] == b["counts"]
     for split, names in a["shards"].items():
         for name in names:
-            ta = torch.load(tmp_path / "a" / "processed" / "round" / name, weights_only=True)
-            tb = torch.load(tmp_path / "b" / "processed" / "round" / name, weights_only=True)
+            ta = torch.load(dm_a.processed_dir / name, weights_only=True)
+            tb = torch.load(dm_b.processed_dir / name, weights_only=True)
             for key in ta:
                 assert torch.equal(ta[key], tb[key]), (split, key)
 
@@ -113,7 +127,7 @@ def test_malformed_raw_file_gives_clear_error_and_no_output(raw, tmp_path):
         dm.prepare_data()
     message = str(info.value)
     assert "01_tracks.csv" in message and "xCenter" in message and "6" in message and "\n" not in message
-    assert not (tmp_path / "cache" / "processed" / "round").exists()
+    assert not dm.processed_dir.exists()
 
 
 def test_missing_raw_dir_is_named(tmp_path):

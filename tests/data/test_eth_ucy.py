@@ -117,7 +117,7 @@ def test_bad_file_through_the_cli_is_one_line_with_exit_2(tmp_path: Path) -> Non
     assert proc.returncode == 2
     assert "broken.txt: column 'x', line 2: expected a finite number, got 'oops'" in proc.stderr
     assert "Traceback" not in proc.stderr
-    assert not (tmp_path / "cache" / "processed" / "eth_ucy_toy").exists()
+    assert not list((tmp_path / "cache").rglob("manifest.json"))
     missing = subprocess.run([*cmd[:4], "data.scene=nope", *cmd[5:]], cwd=REPO, capture_output=True,
                              text=True, timeout=300)
     assert missing.returncode == 2 and "data.scene=nope: no folder" in missing.stderr and "toy" in missing.stderr

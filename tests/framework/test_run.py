@@ -46,7 +46,8 @@ def test_cv_baseline_run_writes_record_and_matches_hand_computation(raw_round, t
     # Independent ADE of constant velocity over the test split, in float64.
     from trajpred.data.dataset import ShardDataset
 
-    ds = ShardDataset(tmp_path / "cache" / "processed" / "round", "test")
+    (manifest,) = (tmp_path / "cache" / "processed" / "round").glob("*/manifest.json")
+    ds = ShardDataset(manifest.parent, "test")
     per_agent = []
     for i in range(len(ds)):
         s = ds[i]

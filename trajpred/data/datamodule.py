@@ -12,7 +12,7 @@ from torch_geometric.loader import DataLoader
 
 from trajpred.data.dataset import ShardDataset
 from trajpred.data.protocol import Protocol
-from trajpred.data.shards import build_dataset
+from trajpred.data.shards import build_dataset, settings_key
 from trajpred.errors import ConfigError, DataError
 
 
@@ -21,8 +21,10 @@ class TrajectoryDataModule(L.LightningDataModule):
 
     ``prepare_data`` simulates the embedded default recordings when
     ``simulation`` is set (and ``raw_dir`` is not), then preprocesses the raw
-    recordings into ``cache_dir/processed/<name>`` unless an up-to-date copy is
-    there. Loaders yield ``torch_geometric.data.Batch`` objects of the sample
+    recordings into ``cache_dir/processed/<name>/<settings key>`` unless an
+    up-to-date copy is there; the key hashes the protocol, the recordings and
+    the raw folder, so runs with other settings never evict each other's copy.
+    Loaders yield ``torch_geometric.data.Batch`` objects of the sample
     contract (:mod:`trajpred.data.sample`).
 
     Args:
@@ -82,7 +84,10 @@ class TrajectoryDataModule(L.LightningDataModule):
 
     @property
     def processed_dir(self) -> Path:
-        return self.cache_dir / "processed" / self.name
+        data = {"raw_dir": str(self.raw_dir.resolve()), "scene": self.scene} if self.raw_dir is not None \
+            else {"simulation": self.simulation}
+        key = settings_key(protocol=self.protocol, recordings=self.recordings, source_of_data=data)
+        return self.cache_dir / "processed" / self.name / key
 
     @property
     def obs_len(self) -> int:

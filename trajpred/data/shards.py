@@ -1,6 +1,6 @@
 """Preprocessed datasets on disk: a few shard files per split plus a manifest.
 
-Layout of a dataset directory::
+Layout of a dataset directory (``<cache>/processed/<name>/<settings key>``)::
 
     manifest.json        protocol, inputs hash, sample counts, shard list
     train_000.pt ...     packed tensors (see :func:`pack`)
@@ -17,7 +17,6 @@ import hashlib
 import json
 import os
 import shutil
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -30,6 +29,7 @@ import xxhash
 from trajpred.data.preprocess import SPLITS, preprocess_recording
 from trajpred.data.protocol import Protocol
 from trajpred.errors import DataError
+from trajpred.ownership import dead_owners_debris, exit_with_parent, owned_name, owner_of
 
 #: Bump when preprocessing output changes meaning, so old caches rebuild.
 PREPROCESS_VERSION = 2
@@ -45,6 +45,18 @@ def file_digest(path: Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def settings_key(*, protocol: Protocol, recordings: Sequence[str] | None, source_of_data: object) -> str:
+    """Short hash of what a dataset is built from, apart from the raw files' content.
+
+    It names the cache folder, so runs with other settings (a different
+    ``data.stride``, other recordings, another raw folder) keep their own valid
+    copy instead of evicting each other; a content edit still rebuilds in place.
+    """
+    spec = {"v": PREPROCESS_VERSION, "protocol": protocol.to_dict(),
+            "recordings": None if recordings is None else list(recordings), "data": source_of_data}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) -> str:
@@ -185,8 +197,22 @@ def build_dataset(
         manifest = read_manifest(out_dir)
         if manifest is not None and manifest.get("hash") == digest and damaged_shard(out_dir, manifest) is None:
             return manifest
+        _remove_dead_builds(out_dir, log)
         return _build(read=read, recordings=recordings, raw_dir=raw_dir, protocol=protocol, out_dir=out_dir,
                       digest=digest, workers=workers, shard_size=shard_size, log=log)
+
+
+def _temporary_stems(out_dir: Path) -> tuple[str, str]:
+    """Name stems of a build's temporary folder and of the stale copy it replaces."""
+    return f".{out_dir.name}.tmp", f".{out_dir.name}.stale"
+
+
+def _remove_dead_builds(out_dir: Path, log) -> None:
+    """Delete the temporary folders of builds whose process was killed (nothing else cleans them)."""
+    for stem in _temporary_stems(out_dir):
+        for path in dead_owners_debris(out_dir.parent, stem):
+            shutil.rmtree(path, ignore_errors=True)
+            log(f"{path}: removed the temporary folder of a killed build (process {owner_of(path.name, stem)[0]})")
 
 
 def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path, digest: str, workers: int,
@@ -195,12 +221,17 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
     start = time.perf_counter()
     jobs = [(read, name, i, protocol) for i, name in enumerate(recordings)]
     if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=exit_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             parts = list(pool.map(_process_one, jobs))
     else:
         parts = [_process_one(job) for job in jobs]
     arrays = _concat(parts)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    tmp_stem, stale_stem = _temporary_stems(out_dir)
+    # Named after this process, so a later build can tell a killed build's debris from one in progress.
+    tmp = out_dir.parent / owned_name(tmp_stem)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
     try:
         shards: dict[str, list[str]] = {}
         checksums: dict[str, str] = {}
@@ -227,7 +258,7 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2))
         if out_dir.exists():
             # Move the stale copy aside first so the rename below is atomic.
-            stale = out_dir.with_name(f".{out_dir.name}.stale-{os.getpid()}")
+            stale = out_dir.with_name(owned_name(stale_stem))
             os.replace(out_dir, stale)
             shutil.rmtree(stale, ignore_errors=True)
         os.replace(tmp, out_dir)

@@ -14,12 +14,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import socket
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
 import pandas as pd
 
+from trajpred.ownership import owner_is_gone
 from trajpred.report.paper import METRICS
 
 METRICS_FILE = "metrics.json"
@@ -133,20 +133,6 @@ def _metrics_table(doc: dict[str, Any]) -> dict[str, dict[str, float]]:
     return table
 
 
-def _owner_is_gone(doc: dict[str, Any]) -> bool:
-    """Whether a ``running`` record's process (recorded pid, this host) no longer exists."""
-    pid = doc.get("pid")
-    if not isinstance(pid, int) or isinstance(pid, bool) or doc.get("host") != socket.gethostname():
-        return False  # another machine's run, or a record from before pids were written
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except OSError:  # e.g. EPERM: the pid exists, owned by someone else
-        return False
-    return False
-
-
 def parse_run(path: Path) -> list[dict[str, Any]]:
     """Records (one per dataset) for the run whose ``metrics.json`` is ``path``.
 
@@ -180,7 +166,7 @@ def parse_run(path: Path) -> list[dict[str, Any]]:
     error = doc.get("error")
     if status not in STATUSES:
         status, error = "failed", f"unknown status {status!r} in metrics.json"
-    elif status == "running" and _owner_is_gone(doc):
+    elif status == "running" and owner_is_gone(doc.get("pid"), doc.get("host")):
         status, error = "failed", f"killed: its process {doc.get('pid')} on {doc.get('host')} is gone"
     try:
         metrics = _metrics_table(doc)

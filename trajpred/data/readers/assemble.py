@@ -227,3 +227,59 @@ def require_rows(n_rows: int, *, path: Path, what: str) -> None:
     """Raise when a recording has no track rows."""
     if n_rows == 0:
         raise DataError(f"{path}: no data rows ({what}); expected at least one track row")
+
+
+#: Row pairs slower than this (m/s) are left out of the rate check: there position noise dominates.
+RATE_CHECK_MIN_SPEED = 1.0
+#: Fewer usable row pairs than this and the rate check has too little motion to judge.
+RATE_CHECK_MIN_PAIRS = 20
+#: Stated and motion-implied frame rates may differ by this factor (either way) before a file is refused.
+RATE_TOLERANCE = 1.5
+
+
+def motion_frame_rate(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, track: np.ndarray,
+                      frame: np.ndarray) -> float | None:
+    """Frames per second at which the positions advance as the velocity columns say.
+
+    For consecutive frames of one track, ``mean speed / step length`` is
+    ``1 / dt``; the median over moving row pairs is robust to a few jumps.
+
+    Args:
+        x, y: [R] positions (m); vx, vy: [R] velocities (m/s).
+        track, frame: [R] dense track index and frame number, rows grouped by
+            track in frame order.
+
+    Returns:
+        The implied rate in Hz, or None where fewer than
+        :data:`RATE_CHECK_MIN_PAIRS` row pairs move.
+    """
+    if len(x) < 2:
+        return None
+    pair = (track[1:] == track[:-1]) & (np.diff(frame) == 1)
+    speed = np.hypot(vx, vy)
+    mean_speed = 0.5 * (speed[1:] + speed[:-1])
+    step = np.hypot(np.diff(x), np.diff(y))
+    keep = pair & (mean_speed > RATE_CHECK_MIN_SPEED) & (step > 0)
+    if keep.sum() < RATE_CHECK_MIN_PAIRS:
+        return None
+    return float(np.median(mean_speed[keep] / step[keep]))
+
+
+def check_frame_rate(rate: float, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                     track: np.ndarray, frame: np.ndarray, *, path: Path | str, stated_by: str) -> None:
+    """Refuse a recording whose stated frame rate disagrees with its own motion.
+
+    A wrong rate (a 25 Hz file labelled 50 Hz with its duration halved, or
+    doubled timestamps) passes every per-column check, yet scales every
+    velocity the model sees and every horizon it predicts.
+
+    Raises:
+        DataError: naming the file, the stated and the implied rate.
+    """
+    implied = motion_frame_rate(x, y, vx, vy, track, frame)
+    if implied is None or 1 / RATE_TOLERANCE <= implied / rate <= RATE_TOLERANCE:
+        return
+    raise DataError(
+        f"{path}: {stated_by} gives {rate:g} Hz, but the positions advance as the velocity columns say "
+        f"at {implied:.3g} Hz; the frame rate, the frame numbers or the velocities are wrong"
+    )

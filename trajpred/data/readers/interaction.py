@@ -34,6 +34,7 @@ from trajpred.errors import DataError
 from .assemble import (
     agents_frame,
     canonical_classes,
+    check_frame_rate,
     per_track_gradient,
     require_rows,
     sort_and_check_frames,
@@ -123,6 +124,8 @@ def read_interaction_recording(raw_dir: str | Path, name: str) -> Recording:
     dt = step_ms / 1000.0
 
     vx, vy = rows["vx"].to_numpy(), rows["vy"].to_numpy()
+    check_frame_rate(1000.0 / step_ms, rows["x"].to_numpy(), rows["y"].to_numpy(), vx, vy, track, frame,
+                     path=vehicle_path, stated_by="column 'timestamp_ms' (per frame_id)")
     pedestrian = rows["file"].to_numpy() == 1
     heading = rows["psi_rad"].to_numpy().copy()
     if pedestrian.any():

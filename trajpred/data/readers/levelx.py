@@ -30,6 +30,7 @@ from .assemble import (
     MIN_HEADING_SPEED,
     agents_frame,
     canonical_classes,
+    check_frame_rate,
     require_rows,
     sort_and_check_frames,
     track_spans,
@@ -285,6 +286,9 @@ def read_levelx_recording(source: str, raw_dir: str | Path, name: str) -> Record
     _check_tracks_meta(paths["tracks_meta"], tracks_meta, track_spans(track, frame, n_tracks), track_path)
     rate = float(meta["frame_rate"].iloc[0])
     _check_duration(paths["recording_meta"], rate, float(meta["duration"].iloc[0]), frame)
+    px, py = ("x", "y") if source == "highd" else ("xCenter", "yCenter")
+    check_frame_rate(rate, *(rows[c].to_numpy() for c in (px, py, "xVelocity", "yVelocity")), track, frame,
+                     path=paths["recording_meta"], stated_by="column 'frameRate'")
 
     if source == "highd":
         columns = _highd_columns(rows, tracks_meta["driving_direction"].to_numpy()[track])
