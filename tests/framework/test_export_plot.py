@@ -89,22 +89,93 @@ def test_export_matches_checkpoint_and_has_controls(proposed_run, tmp_path):
         assert info["recording"] in ("00", "01") and info["agents"][0]["target"]
 
 
-def test_plot_writes_readable_pngs(proposed_run, capsys):
+def test_plot_draws_every_figure_that_applies_to_the_run(proposed_run, capsys):
     import matplotlib.image
 
     from trajpred.plot import main
 
     assert main([str(proposed_run), "--scenes", "2"]) == 0
     printed = capsys.readouterr().out.split()
-    pngs = sorted((proposed_run / "plots").glob("*.png"))
-    assert len(pngs) == 2 and sorted(printed) == sorted(str(p) for p in pngs)
-    for p in pngs:
-        img = matplotlib.image.imread(p)
-        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
+    plots = proposed_run / "plots"
+    stems = ["test_scene_000", "test_scene_001", "controls_scene_000", "controls_scene_001", "dynamics", "curves"]
+    expected = sorted(str(plots / f"{stem}.{fmt}") for stem in stems for fmt in ("png", "pdf"))
+    assert sorted(printed) == expected
+    for path in map(Path, expected):
+        assert path.stat().st_size > 1000
+        if path.suffix == ".png":
+            img = matplotlib.image.imread(path)
+            assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
+
+
+def test_run_figures_have_their_axes_and_legends(proposed_run):
+    from trajpred.figures import controls, curves, dynamics
+    from trajpred.figures.scene import draw_compare, draw_scene
+    from trajpred.inspect_run import first_scenes, load_run, predict_scenes
+
+    cfg, dm, system = load_run(proposed_run)
+    (_, sample), = first_scenes(dm, 1)
+    (pred,) = predict_scenes(system, [sample])
+    scene = draw_scene(sample, pred, title="t")
+    labels = [t.get_text() for t in scene.axes[0].get_legend().get_texts()]
+    assert "predicted mean (target)" in labels and "2σ ellipse every 5 steps" in labels
+    u, state = pred.extras["u"].numpy(), pred.extras["state"].numpy()
+    fig = controls.draw_controls(u=u, velocity=state[..., 2:4], last_velocity=sample.x[:, -1, 2:4].numpy(),
+                                 target=sample.target_mask.numpy(), dt=0.2, title="c")
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[0].startswith("control, principal component 1") and "% of variance" in titles[0]
+    assert titles[2] == "predicted acceleration ax (sample frame)" and fig.axes[2].get_ylabel() == "ax (m/s²)"
+    # the acceleration drawn is the finite difference of the predicted velocity
+    np.testing.assert_allclose(fig.axes[2].lines[-1].get_ydata(),
+                               controls.predicted_acceleration(state[..., 2:4], sample.x[:, -1, 2:4].numpy(),
+                                                               0.2)[0, :, 0], rtol=1e-5, atol=1e-5)
+    steps = dynamics.discrete_steps(system.model, 0.2)
+    assert set(steps) == {"F = dψ/ds (state step)", "A3 (control step)"}
+    a = system.model.dynamics.A.detach().double().numpy()
+    np.testing.assert_allclose(steps["F = dψ/ds (state step)"], np.eye(4) + 0.2 * a, atol=1e-6)  # Euler: I + dt A
+    mats = {k: v.detach().double().numpy() for k, v in system.model.interpretability().items()}
+    fig = dynamics.draw_dynamics(mats, steps, title="d")
+    assert [ax.get_title() for ax in fig.axes if ax.images] == ["A 4×4", "B 4×8", "A3 8×8", "B3 8×64"]
+    legend = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
+    assert legend[0] == "unit circle" and legend[1].startswith("F = dψ/ds (state step): ρ = ")
+    rho = float(np.abs(np.linalg.eigvals(steps["A3 (control step)"])).max())
+    assert f"ρ = {rho:.4f}" in legend[2]
+    log = curves.find_log(proposed_run)
+    frame = curves.epoch_curves(log)
+    assert frame["val/ADE"].notna().all() and len(frame) == int(cfg.trainer.max_epochs)
+    compare = draw_compare(sample, {"one": pred, "two": pred}, title="x")
+    assert [ax.get_title().split(":")[0] for ax in compare.axes if ax.get_visible()] == ["one", "two"]
+    assert compare.axes[0].get_xlim() == compare.axes[1].get_xlim()  # one shared window
+
+
+def test_plot_compare_draws_both_runs_side_by_side(proposed_run, default_run, tmp_path, capsys):
+    from trajpred.plot import main
+
+    assert main([str(proposed_run), "--scenes", "1", "--out", str(tmp_path), "--compare", str(default_run)]) == 0
+    assert (tmp_path / "compare_scene_000.png").stat().st_size > 1000
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "config.yaml").write_text((default_run / "config.yaml").read_text().replace("obs_len: 15", "obs_len: 14"))
+    (other / "checkpoints").symlink_to(default_run / "checkpoints")
+    capsys.readouterr()
+    assert main([str(proposed_run), "--scenes", "1", "--out", str(tmp_path), "--compare", str(other)]) == 2
+    assert "data.obs_len=14 differs" in capsys.readouterr().err
+
+
+def test_a_highway_scene_gets_a_stretched_lateral_axis():
+    from trajpred.figures.scene import scene_limits
+
+    pts = np.array([[0.0, 0.0], [200.0, 3.5], [100.0, 1.0]])
+    xlim, ylim, stretch = scene_limits(pts, aspect=1.0)
+    assert stretch > 5 and xlim[0] < 0 and xlim[1] > 200 and ylim[0] < 0 and ylim[1] > 3.5
+    # on screen, a metre of y is `stretch` times a metre of x
+    assert (xlim[1] - xlim[0]) / (ylim[1] - ylim[0]) == pytest.approx(stretch)
+    square = np.array([[0.0, 0.0], [20.0, 15.0]])
+    xlim, ylim, stretch = scene_limits(square, aspect=1.0)
+    assert stretch == 1.0 and (xlim[1] - xlim[0]) == pytest.approx(ylim[1] - ylim[0])
 
 
 def test_ellipse_axes_by_hand():
-    from trajpred.plot import CHI2_95_2DOF_SCALE, ellipse_axes, ellipse_steps
+    from trajpred.figures.scene import CHI2_95_2DOF_SCALE, ellipse_axes, ellipse_steps
 
     major, minor, angle = ellipse_axes(np.diag([4.0, 1.0]), 2.0)
     assert (major, minor) == pytest.approx((4.0, 2.0)) and angle % 180 == pytest.approx(0.0, abs=1e-9)

@@ -1,7 +1,8 @@
-"""CLI: ``python -m trajpred.report table1|table2|ethucy [ROOTS...] [--out DIR] [--paper] [--datasets a,b]``.
+"""CLI: ``python -m trajpred.report table1|table2|ethucy [ROOTS...] [--out DIR] [--paper] [--datasets a,b] [--figure]``.
 
 Prints the table to the terminal and writes ``<table>.md``, ``<table>.tex`` and
-``<table>.csv`` into ``--out`` (default: the first root). Exit status 0 on
+``<table>.csv`` into ``--out`` (default: the first root); ``--figure`` adds
+``<table>.png`` and ``<table>.pdf`` (:mod:`trajpred.figures.bars`). Exit status 0 on
 success, 1 when no runs for the table were found (nothing is written).
 """
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Optional, Sequence
 
 from trajpred.report import ethucy
 from trajpred.report.collect import collect_runs, find_metrics_files
-from trajpred.report.tables import TABLES, build_table, render_terminal, write_table
+from trajpred.report.tables import TABLES, TITLES, build_table, render_terminal, write_table
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -35,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="comma-separated dataset keys to include, e.g. highd,round")
     parser.add_argument("--decimals", type=int, default=2,
                         help="digits after the point (default 2, as in the paper)")
+    parser.add_argument("--figure", action="store_true",
+                        help="table1/table2: also draw grouped bars per metric (<table>.png, <table>.pdf)")
     return parser
 
 
@@ -53,6 +56,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 1
     out_dir = args.out if args.out is not None else roots[0]
     if args.table == ethucy.NAME:
+        if args.figure:
+            print("--figure: only table1 and table2 have a figure", file=sys.stderr)
+            return 2
         rows = ethucy.build_rows(collect_runs(roots), paper=args.paper)
         if not any(r.source == "ours" for r in rows):
             print(f"no ETH/UCY Table-1 runs below {where}", file=sys.stderr)
@@ -70,6 +76,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     sys.stdout.write(render_terminal(table))
     written = write_table(table, out_dir)
+    if args.figure:
+        from trajpred.figures.bars import draw_table
+        from trajpred.figures.output import save_figure
+
+        written += save_figure(draw_table(table, title=TITLES[args.table]), out_dir / args.table)
     print("wrote " + ", ".join(map(str, written)))
     return 0
 
