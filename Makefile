@@ -23,7 +23,7 @@ STUDY_SCENES ?= eth,hotel,univ,zara1,zara2
 STUDY_SEEDS ?= 0,1,2
 STUDY_PRESET ?= sweep
 
-.PHONY: install run test test-slow bench bench-data bench-model table1 table2 ethucy study clean
+.PHONY: install run test test-slow bench bench-data bench-model table1 table2 ethucy study figures clean
 
 # Install into the active environment unless trajpred is already importable from here.
 install:
@@ -63,6 +63,17 @@ study: install
 		--jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
 	$(PYTHON) -m trajpred.sweep study --datasets eth_ucy --scenes $(STUDY_SCENES) --seeds $(STUDY_SEEDS) \
 		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
+
+# The README's figures (docs/figures): CV, Seq2Seq and the proposed model on the default data, FIG_SEEDS seeds.
+FIG_SEEDS ?= 0,1,2
+FIG_RUNS = $(OUT)/figures
+figures: install
+	$(PYTHON) -m trajpred.sweep table1 --rows cv,seq2seq,proposed --datasets sim_highway --seeds $(FIG_SEEDS) \
+		--preset sweep --jobs $(JOBS) --out $(FIG_RUNS) threads=1 $(OVERRIDES)
+	$(PYTHON) -m trajpred.plot $(FIG_RUNS)/sim_highway/proposed/seed0 --scenes 1 --out docs/figures \
+		--compare $(FIG_RUNS)/sim_highway/seq2seq/seed0 $(FIG_RUNS)/sim_highway/cv/seed0
+	$(PYTHON) -m trajpred.plot $(FIG_RUNS) --out docs/figures
+	$(PYTHON) -m trajpred.report table1 $(FIG_RUNS) --figure --out docs/figures
 
 clean:
 	rm -rf outputs multirun .pytest_cache

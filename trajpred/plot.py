@@ -14,8 +14,8 @@ For a run directory, everything that applies to its model:
 - with ``--compare``: ``compare_scene_XXX``, the same scenes predicted by RUN
   and every RUN2 ..., side by side (the runs must share the dataset).
 
-For a sweep directory (no ``config.yaml``, runs below it): ``curves``, the
-validation ADE per epoch of every run. Files go to ``RUN/plots/`` by default;
+For a sweep directory (no ``config.yaml``, runs below it): ``sweep_curves``,
+the validation ADE per epoch of every run. Files go to ``RUN/plots/`` by default;
 their paths are printed. Rendering is headless (Agg; pyplot is never imported).
 """
 from __future__ import annotations
@@ -59,7 +59,7 @@ def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = N
     if run_dir.is_dir() and not (run_dir / "config.yaml").exists() and any(run_dir.rglob("metrics.json")):
         runs = curves.sweep_curves(run_dir)
         return save_figure(curves.draw_sweep_curves(runs, title=f"sweep {run_dir.name}: validation ADE per epoch"),
-                           out_dir / "curves", log=log)
+                           out_dir / "sweep_curves", log=log)
     cfg, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
     label = model_label(cfg, read_record(run_dir))
     dt = 1.0 / float(cfg.data.sample_rate)
