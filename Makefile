@@ -6,6 +6,9 @@ PRESET ?= sweep
 OUT ?= outputs
 # Extra Hydra overrides for every sweep job, e.g. OVERRIDES='trainer=gpu'
 OVERRIDES ?=
+# LAUNCHER=slurm submits one cluster job per run (conf/hydra/launcher/slurm.yaml; pip install -e '.[cluster]')
+LAUNCHER ?=
+LAUNCHER_FLAG = $(if $(LAUNCHER),--launcher $(LAUNCHER),)
 
 # ETH/UCY: the folder with one sub-folder per held-out scene (the shared copy when it is there).
 ETH_UCY_DIR ?= $(abspath $(wildcard ../shared/data/eth_ucy))
@@ -48,21 +51,21 @@ bench-model: install
 	$(PYTHON) -m trajpred.bench.model
 
 table1: install
-	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1 $(OVERRIDES)
+	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1 $(LAUNCHER_FLAG) $(OVERRIDES)
 
 table2: install
-	$(PYTHON) -m trajpred.sweep table2 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table2 $(OVERRIDES)
+	$(PYTHON) -m trajpred.sweep table2 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table2 $(LAUNCHER_FLAG) $(OVERRIDES)
 
 ethucy: install
 	$(PYTHON) -m trajpred.sweep ethucy --seeds $(ETHUCY_SEEDS) --preset $(ETHUCY_PRESET) --jobs $(JOBS) \
-		--out $(OUT)/ethucy $(PAPER_FLAG) threads=1 $(OVERRIDES)
+		--out $(OUT)/ethucy $(PAPER_FLAG) $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
 
 # The model study (conf/experiment/study_*.yaml): each fix, >= 3 seeds, on the simulated data and ETH/UCY.
 study: install
 	$(PYTHON) -m trajpred.sweep study --datasets $(STUDY_DATASETS) --seeds $(STUDY_SEEDS) --preset $(STUDY_PRESET) \
-		--jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
+		--jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
 	$(PYTHON) -m trajpred.sweep study --datasets eth_ucy --scenes $(STUDY_SCENES) --seeds $(STUDY_SEEDS) \
-		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study threads=1 $(OVERRIDES)
+		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
 
 # The README's figures (docs/figures): CV, Seq2Seq and the proposed model on the default data, FIG_SEEDS seeds.
 FIG_SEEDS ?= 0,1,2

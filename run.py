@@ -7,8 +7,10 @@ from trajpred.train import main
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
-def app(cfg: DictConfig) -> None:
-    main(cfg)
+def app(cfg: DictConfig) -> float:
+    """The best validation ADE: the objective Hydra's Optuna sweeper minimises (inf for a failed run)."""
+    best = main(cfg).get("best_val_ADE")
+    return float("inf") if best is None else float(best)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ defaults:
   - logger: csv
   - experiment: null
   - preset: quick
+  - hparams_search: null
 
 seed: 1234
 # torch CPU threads (null = torch's default); 1 is faster on a shared, loaded machine.

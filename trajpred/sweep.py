@@ -55,7 +55,13 @@ def data_grid(datasets: list[str], scenes: list[str]) -> list[str]:
 
 
 def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: str, out: Path, jobs: int,
-                  extra: list[str], rows: list[str] | None = None, scenes: list[str] = SCENES) -> list[str]:
+                  extra: list[str], rows: list[str] | None = None, scenes: list[str] = SCENES,
+                  launcher: str | None = None) -> list[str]:
+    """The one ``run.py --multirun`` command of a sweep.
+
+    ``launcher`` names a ``hydra/launcher`` option (e.g. ``slurm``: one cluster
+    job per run); without it, ``jobs > 1`` runs jobs locally with joblib.
+    """
     exps = {r: e for r, e in experiments(table).items() if rows is None or r in rows}
     cmd = [
         sys.executable, str(REPO / "run.py"), "--multirun",
@@ -68,7 +74,9 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
         f"hydra.sweep.dir={out}",
         "hydra.sweep.subdir=${data.name}/${row}/seed${seed}",
     ]
-    if jobs > 1:
+    if launcher:
+        cmd += [f"hydra/launcher={launcher}"]
+    elif jobs > 1:
         cmd += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
     return cmd + extra
 
@@ -84,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 4),
                         help="parallel jobs (Hydra joblib launcher); each trains on its own cores")
+    parser.add_argument("--launcher", default=None,
+                        help="a hydra/launcher option, e.g. slurm (conf/hydra/launcher/slurm.yaml; needs .[cluster])")
     parser.add_argument("--rows", default=None, help="only these registry rows, e.g. seq2seq,proposed")
     parser.add_argument("--paper", action="store_true", help="print the paper's numbers beside ours")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
@@ -111,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{len(todo)} to run -> {out}", flush=True)
     if todo:
         cmd = sweep_command(table=args.table, datasets=datasets, seeds=seeds, preset=args.preset, out=out,
-                            jobs=args.jobs, extra=args.overrides, rows=list(rows), scenes=scenes)
+                            jobs=args.jobs, extra=args.overrides, rows=list(rows), scenes=scenes,
+                            launcher=args.launcher)
         try:
             # Two sweeps into one --out interleave Lightning's CSV logs: the second refuses.
             with exclusive(out / SWEEP_LOCK, busy=f"--out {out}: another sweep is writing there; "

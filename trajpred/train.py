@@ -54,8 +54,13 @@ def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -
     return f"{head}\n{dataset:<14}{label:<22}{cells}"
 
 
-def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
-    """Build everything from ``cfg``, train (if the model learns), test; return test metrics."""
+def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None], float | None]:
+    """Build everything from ``cfg``, train (if the model learns), test.
+
+    Returns the test metrics and the best validation ADE (the checkpoint's
+    score; None for a model that does not train): the objective of a
+    hyper-parameter search, which must never see the test split.
+    """
     L.seed_everything(cfg.seed, workers=True, verbose=False)  # the seed is in metrics.json; stderr stays for errors
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
@@ -72,12 +77,15 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> dict[str, float | None]:
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
         best = own_checkpoint(checkpoint.best_model_path, run_dir / "checkpoints")
         trainer.test(system, datamodule=datamodule, ckpt_path=best, weights_only=True)
+        score = checkpoint.best_model_score
+        best_val = None if score is None or not torch.isfinite(score) else float(score)
     else:
         model.fit(datamodule.train_dataloader())
         (run_dir / "checkpoints").mkdir(exist_ok=True)
         torch.save(model.state_dict(), run_dir / "checkpoints" / "model.pt")
         trainer.test(system, datamodule=datamodule)
-    return dict(system.test_results)
+        best_val = None
+    return dict(system.test_results), best_val
 
 
 def own_checkpoint(path: str | None, checkpoints: Path) -> str | None:
@@ -109,6 +117,11 @@ def user_error(err: BaseException) -> TrajpredError | None:
     return None
 
 
+def is_ddp_worker() -> bool:
+    """Whether this process is a DDP worker Lightning launched (local or node rank > 0)."""
+    return any(int(os.environ.get(var, "0") or 0) > 0 for var in ("LOCAL_RANK", "NODE_RANK"))
+
+
 def main(cfg: DictConfig) -> dict:
     """Hydra entry: run, then write ``metrics.json`` whatever happened.
 
@@ -117,6 +130,10 @@ def main(cfg: DictConfig) -> dict:
     """
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
+    if is_ddp_worker():
+        # Lightning re-ran this command for DDP rank > 0: it trains and tests its shard; rank 0 owns the run's files.
+        fit_and_test(cfg, run_dir)
+        return {}
     try:
         with exclusive(run_dir / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here"):
             return _run(cfg, hc, run_dir)
@@ -149,6 +166,7 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
         "scored": cfg.system.get("scored", "all"),
         "git_commit": git_commit(),
         "metrics": {},
+        "best_val_ADE": None,  # the best checkpoint's validation ADE (the search objective)
         # Who runs it: a report can tell a killed run (process gone) from one in progress.
         "pid": os.getpid(),
         "host": socket.gethostname(),
@@ -157,8 +175,8 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
     dataset = str(cfg.data.name)
     try:
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-        results = fit_and_test(cfg, run_dir)
-        record.update(status="ok", metrics={dataset: results})
+        results, best_val = fit_and_test(cfg, run_dir)
+        record.update(status="ok", metrics={dataset: results}, best_val_ADE=best_val)
         print(format_metrics(dataset, str(record["label"]), results))
     except Exception as err:  # a failed sweep job must still leave its record
         user = user_error(err)

@@ -14,7 +14,8 @@ import trajpred.config  # noqa: F401
 from trajpred.data.sample import make_sample
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "experiment", "preset")
+GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "experiment", "preset",
+          "hparams_search", "hydra/launcher", "hydra/sweeper")
 
 
 def options(group: str) -> list[str]:
@@ -96,3 +97,32 @@ def test_experiment_options_compose_with_registry_labels(option, tmp_path):
     cfg = compose_with(tmp_path, f"experiment={option}")
     assert cfg.table in ("table1", "table2", "study") and cfg.row and cfg.label
     instantiate(cfg.model)
+
+
+@pytest.mark.parametrize("option", options("hparams_search"))
+def test_every_search_space_names_keys_of_its_model(option, tmp_path):
+    """Each <model>_optuna file selects its model, the Optuna sweeper, and only keys that exist."""
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=[f"hparams_search={option}"], return_hydra_config=True)
+    model = option.removesuffix("_optuna")
+    assert cfg.hydra.runtime.choices["model"] == model and cfg.hydra.mode.name == "MULTIRUN"
+    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "minimize"
+    params = dict(cfg.hydra.sweeper.params)
+    assert "system.lr" in params and len(params) >= 3
+    for key in params:
+        node = cfg
+        for part in key.split("."):
+            assert part in node, f"{option}: {key} is not a config key"
+            node = node[part]
+    instantiate(cfg.model)
+
+
+def test_slurm_launcher_composes_onto_submitit(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert launcher.partition == "gpu" and launcher.gpus_per_node == 1 and launcher.timeout_min == 240

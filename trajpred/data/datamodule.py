@@ -8,12 +8,33 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import lightning as L
+import torch
+from torch.utils.data import DistributedSampler
 from torch_geometric.loader import DataLoader
 
 from trajpred.data.dataset import ShardDataset
 from trajpred.data.protocol import Protocol
 from trajpred.data.shards import build_dataset, settings_key
 from trajpred.errors import ConfigError, DataError
+
+
+class EvalShardSampler(DistributedSampler):
+    """Every ``world_size``-th sample from ``rank``, without padding: each sample is scored once.
+
+    A ``DistributedSampler`` subclass, so Lightning keeps it instead of
+    injecting its own (which repeats samples to even out the ranks).
+    """
+
+    def __init__(self, num_samples: int, *, rank: int, world_size: int) -> None:
+        self.indices = list(range(rank, num_samples, world_size))
+        self.rank, self.num_replicas, self.epoch = rank, world_size, 0
+        self.num_samples = len(self.indices)
+
+    def __iter__(self):
+        return iter(self.indices)
+
+    def __len__(self) -> int:
+        return self.num_samples
 
 
 class TrajectoryDataModule(L.LightningDataModule):
@@ -137,7 +158,13 @@ class TrajectoryDataModule(L.LightningDataModule):
                                 "use more or longer recordings, or a smaller data.stride")
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle,
+        sampler = None
+        if not shuffle and torch.distributed.is_available() and torch.distributed.is_initialized():
+            # Lightning's DistributedSampler pads evaluation splits with repeated samples; scoring
+            # each sample exactly once keeps multi-process metrics equal to one process's.
+            sampler = EvalShardSampler(len(self.datasets[split]), rank=torch.distributed.get_rank(),
+                                       world_size=torch.distributed.get_world_size())
+        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle, sampler=sampler,
                           num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
 
     def train_dataloader(self) -> DataLoader:

@@ -94,7 +94,8 @@ class PredictionSystem(L.LightningModule):
                 f"batch of {n} samples (recording/frame/track of the first: {batch.meta[0].tolist()}); "
                 "lower system.lr or check the data"
             )
-        self.log(f"{stage}/loss", loss, batch_size=n, prog_bar=True, on_step=stage == "train", on_epoch=True)
+        self.log(f"{stage}/loss", loss, batch_size=n, prog_bar=True, on_step=stage == "train", on_epoch=True,
+                 sync_dist=True)  # one process: a no-op; DDP: the epoch loss over all ranks
         if stage != "train":
             mask = batch.fut_mask
             if self.scored == "target":
@@ -131,7 +132,7 @@ class PredictionSystem(L.LightningModule):
             value = float(metric.compute())
             results[name] = None if math.isnan(value) else value
             metric.reset()
-            self.log(f"{stage}/{name}", value, prog_bar=name in ("ADE", "FDE"))
+            self.log(f"{stage}/{name}", value, prog_bar=name in ("ADE", "FDE"), sync_dist=True)  # equal on all ranks
         return results
 
     def on_validation_epoch_end(self) -> None:

@@ -1,0 +1,16 @@
+# @package _global_
+# Hyper-parameter search for seq2seq: `python run.py hparams_search=seq2seq_optuna [data=...] [preset=...]`.
+# Hydra's Optuna sweeper (conf/hydra/sweeper/trajpred_optuna.yaml): TPE, 20 trials, minimises the best
+# validation ADE; `hydra.sweeper.n_trials=N` changes the budget. Needs `pip install -e '.[cluster]'`.
+defaults:
+  - override /hydra/sweeper: trajpred_optuna
+  - override /model: seq2seq
+
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    study_name: seq2seq
+    params:
+      system.lr: tag(log, interval(3e-4, 3e-3))
+      model.hidden: choice(32, 64, 128)
+      model.embedding: choice(32, 64)
