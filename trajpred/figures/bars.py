@@ -67,7 +67,7 @@ def draw_table(table: Table, *, title: str) -> Figure:
     if any(r.source != "ours" for b in blocks for r in b.rows):
         handles.append(Line2D([], [], marker="D", ls="", mfc="none", mec="black", label="paper's value"))
     fig.legend(handles=handles, loc="lower center", ncol=min(6, len(handles)), fontsize=8)
-    seeds = sorted({r.n_ok for b in blocks for r in b.rows if r.source == "ours"})
+    seeds = sorted({r.n_ok for b in blocks for r in b.rows if r.source == "ours" and r.n_ok > 0})
     fig.suptitle(f"{title} — mean ± std over seeds (n = {', '.join(map(str, seeds))})", fontsize=10)
     fig.tight_layout(rect=(0, 0.08 + 0.03 * (len(handles) // 6), 1, 1))
     return fig
