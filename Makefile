@@ -49,6 +49,7 @@ bench-data: install
 
 bench-model: install
 	$(PYTHON) -m trajpred.bench.model
+	$(PYTHON) -m trajpred.bench.threads
 
 table1: install
 	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1 $(LAUNCHER_FLAG) $(OVERRIDES)

@@ -13,7 +13,8 @@ defaults:
   - hparams_search: null
 
 seed: 1234
-# torch CPU threads (null = torch's default); 1 is faster on a shared, loaded machine.
+# torch CPU threads (null = torch's default, one per core; OpenMP waits passively, see trajpred/__init__.py,
+# so it stays fast beside other jobs: python -m trajpred.bench.threads).
 threads: null
 # Resume training from a Lightning checkpoint (path), or null.
 ckpt_path: null

@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 
 import pytest
 
@@ -63,3 +66,31 @@ def test_bench_model_quick(tmp_path, capsys):
     printed = capsys.readouterr().out
     for text in ("machine: CPU", "train samples/s", "latency ms/scene", "selective_scan_reference"):
         assert text in printed
+
+
+
+@pytest.mark.slow  # 8 fresh interpreters, about a minute on 2 cores
+def test_bench_threads_quick_measures_quiet_and_loaded(capsys):
+    from trajpred.bench import threads as bench_threads
+
+    result = bench_threads.main(["--quick"])
+    rows = result["rows"]
+    assert {r["load"] for r in rows} == {"quiet", "loaded"}
+    assert {r["policy"] for r in rows} == {label for label, _ in bench_threads.POLICIES}
+    for load in ("quiet", "loaded"):
+        mine = [r for r in rows if r["load"] == load]
+        assert min(r["vs_best"] for r in mine) == 1.0 and sum(r["default"] for r in mine) == 1
+        _positive_finite(mine[0], ("step_s", "vs_best"))
+    assert "default within" in capsys.readouterr().out
+    leftover = subprocess.run(["pgrep", "-f", "while True: pass"], capture_output=True, text=True)
+    assert leftover.stdout.strip() == ""  # the busy process it started is stopped
+
+
+def test_importing_trajpred_sets_the_passive_wait_policy_unless_the_user_chose():
+    code = "import os, trajpred; print(os.environ['OMP_WAIT_POLICY'])"
+    unset = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    mine = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=unset)
+    assert mine.stdout.strip() == "PASSIVE"
+    theirs = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env={**unset, "OMP_WAIT_POLICY": "ACTIVE"})
+    assert theirs.stdout.strip() == "ACTIVE"

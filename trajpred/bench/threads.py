@@ -1,0 +1,127 @@
+"""Thread policy on a quiet and on a loaded machine: ``python -m trajpred.bench.threads [--quick]``.
+
+torch's CPU ops run on OpenMP threads (one per core by default). Threads that
+spin-wait at each barrier collapse when another process holds a core: one
+descheduled thread stalls the others at every small op (an H8 step went from
+0.8 s to 16 s beside one busy process). trajpred's default, ``threads: null``
+with ``OMP_WAIT_POLICY=PASSIVE`` (set on import of :mod:`trajpred` unless the
+user set it), keeps torch's thread count but lets waiting threads sleep.
+
+For H8 and Seq2Seq training steps (batch 64 x 11 agents, sim_highway shapes),
+each in a fresh interpreter (the wait policy is read when OpenMP loads), this
+measures the median step time for every (wait policy, thread count) on a quiet
+machine and beside one busy process that the benchmark starts and stops
+itself, and prints each against the best fixed configuration of the same
+load: the policy goal is the default within 1.5x of the best, both ways.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+from trajpred.bench import REPO, machine_info, machine_line
+
+#: The child imports torch before trajpred, so the wait policy it gets is exactly the one given.
+_CHILD = """
+import json, os, statistics, sys, time
+import torch
+threads, model, steps, quick = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4] == "1"
+torch.set_num_threads(threads)
+torch.manual_seed(0)
+from trajpred.bench.model import QUICK, build_model, compose_model_config, synthetic_batch, _loss
+overrides = tuple(o for o in QUICK.overrides if model == "proposed" or not o.startswith("model.")) if quick else ()
+cfg = compose_model_config(data="sim_highway", model=model, overrides=overrides)
+net = build_model(cfg)
+batch = synthetic_batch(samples=8 if quick else 64, nodes=11, obs_len=int(cfg.data.obs_len),
+                        pred_len=int(cfg.data.pred_len), dt=0.2, seed=1)
+params = [p for p in net.parameters() if p.requires_grad]
+opt = torch.optim.Adam(params, lr=1e-3)
+def step():
+    opt.zero_grad(set_to_none=True)
+    _loss(net(batch), batch).backward()
+    opt.step()
+step()
+times = []
+for _ in range(steps):
+    t0 = time.perf_counter(); step(); times.append(time.perf_counter() - t0)
+print(json.dumps({"step_s": statistics.median(times)}))
+"""
+
+#: (label, OMP_WAIT_POLICY or None for torch's own default).
+POLICIES = (("trajpred default (PASSIVE)", "PASSIVE"), ("torch default (spin)", None))
+
+
+def _busy() -> subprocess.Popen:
+    """One CPU-bound process (a pure-Python loop), as another user's job would be."""
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+
+def _measure(model: str, threads: int, policy: str | None, *, steps: int, quick: bool) -> float:
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if policy is not None:
+        env["OMP_WAIT_POLICY"] = policy
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(threads), model, str(steps), "1" if quick else "0"],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"thread benchmark child failed: {proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])["step_s"]
+
+
+def run(*, quick: bool = False, log=print) -> dict:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    counts = sorted({1, cores})
+    steps = 1 if quick else 3
+    models = ("proposed",) if quick else ("proposed", "seq2seq")
+    rows = []
+    for load in ("quiet", "loaded"):
+        busy = _busy() if load == "loaded" else None
+        try:
+            if busy is not None:
+                time.sleep(0.5)
+            for model in models:
+                for label, policy in POLICIES:
+                    for n in counts:
+                        step_s = _measure(model, n, policy, steps=steps, quick=quick)
+                        rows.append({"load": load, "model": model, "policy": label, "threads": n, "step_s": step_s,
+                                     "default": policy == "PASSIVE" and n == cores})
+                        log(f"  {load:6s} {model:8s} {label:27s} threads={n}: {1e3 * step_s:8.0f} ms/step")
+        finally:
+            if busy is not None:
+                busy.kill()
+                busy.wait()
+    for row in rows:
+        best = min(r["step_s"] for r in rows if r["load"] == row["load"] and r["model"] == row["model"])
+        row["vs_best"] = row["step_s"] / best
+    return {"cores": cores, "rows": rows}
+
+
+def report(result: dict) -> str:
+    lines = [f"Thread policy ({result['cores']} cores; 'loaded' = beside one busy process started by the benchmark)",
+             "", "| load | model | OMP wait policy | threads | ms/step | vs best of this load |", "|---|---|---|--:|--:|--:|"]
+    for r in result["rows"]:
+        mark = " (default)" if r["default"] else ""
+        lines.append(f"| {r['load']} | {r['model']} | {r['policy']}{mark} | {r['threads']} | {1e3 * r['step_s']:.0f} "
+                     f"| {r['vs_best']:.2f}x |")
+    worst = max(r["vs_best"] for r in result["rows"] if r["default"])
+    lines += ["", f"default within {worst:.2f}x of the best fixed configuration on every load (goal: 1.5x)"]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m trajpred.bench.threads", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one small model, one step (smoke test)")
+    args = parser.parse_args(argv)
+    print(machine_line(machine_info()))
+    result = run(quick=args.quick)
+    print()
+    print(report(result), flush=True)
+    return result
+
+
+if __name__ == "__main__":
+    main()
