@@ -55,13 +55,26 @@ def test_study_summary_means_worst_seed_and_eth_ucy_average(make_run, metrics, t
                      data=ethucy.dataset_key(scene), values=metrics(1.0 + i + seed))
     make_run("eth/eth/2", table="study", row="s0_paper", seed=2, data="eth_ucy_eth", values=metrics(7.0))
     make_run("t1", table="table1", row="cv", data="sim_highway", values=metrics(0.1))
+    # a second row that ran only one of the two scenes gets no average: averages share one scene set
+    make_run("eth/eth/s2", table="study", row="s2_stable", seed=0, data="eth_ucy_eth", values=metrics(0.1))
     frame = study.summary(collect_runs([tmp_path / "outputs"]))
     hw = frame[frame["dataset"] == "sim_highway"].iloc[0]
     assert (hw["row"], hw["seeds"]) == ("s0_paper", 3)
     assert hw["ADE"] == pytest.approx(0.6) and hw["ADE_std"] == pytest.approx(math.sqrt(0.07))
     assert hw["worst_ADE"] == pytest.approx(0.9) and hw["ANLL"] == pytest.approx(0.0)
-    avg = frame[frame["dataset"] == study.ETH_UCY_AVERAGE].iloc[0]
+    (avg,) = [r for _, r in frame[frame["dataset"] == study.eth_ucy_average_name(2)].iterrows()]
     # seed 2 ran one scene only and is left out; seeds 0, 1 average (1+2)/2, (2+3)/2
     assert avg["seeds"] == 2 and avg["ADE"] == pytest.approx(2.0)
-    assert len(frame) == 4  # sim_highway, eth, hotel, the average; the table1 run is not a study row
+    assert avg["row"] == "s0_paper"
+    assert len(frame) == 5  # sim_highway, eth (2 rows), hotel, the average; the table1 run is not a study row
     assert "| label of s0_paper | 0.600 ± 0.265 |" in study.render_markdown(frame)
+
+
+def test_report_cli_prints_and_writes_the_study(make_run, metrics, tmp_path, capsys):
+    from trajpred.report.__main__ import main
+
+    make_run("hw/0", table="study", row="s0_paper", seed=0, data="sim_highway", values=metrics(0.4))
+    assert main(["study", str(tmp_path / "outputs")]) == 0
+    assert "| label of s0_paper | 0.400 |" in capsys.readouterr().out
+    assert (tmp_path / "outputs" / "study.md").is_file()
+    assert main(["study", str(tmp_path / "outputs"), "--figure"]) == 2

@@ -1,4 +1,4 @@
-"""CLI: ``python -m trajpred.report table1|table2|ethucy [ROOTS...] [--out DIR] [--paper] [--datasets a,b] [--figure]``.
+"""CLI: ``python -m trajpred.report table1|table2|ethucy|study [ROOTS...] [--out DIR] [--paper] [--datasets a,b] [--figure]``.
 
 Prints the table to the terminal and writes ``<table>.md``, ``<table>.tex`` and
 ``<table>.csv`` into ``--out`` (default: the first root); ``--figure`` adds
@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
-from trajpred.report import ethucy
+from trajpred.report import ethucy, study
 from trajpred.report.collect import collect_runs, find_metrics_files
 from trajpred.report.tables import TABLES, TITLES, build_table, render_terminal, write_table
 
@@ -22,8 +22,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m trajpred.report",
         description="Rebuild the paper's Table 1 / Table 2 from run outputs (metrics.json).",
     )
-    parser.add_argument("table", choices=(*TABLES, ethucy.NAME),
-                        help="which table to build (ethucy: Table-1 rows on the 5 ETH/UCY splits)")
+    parser.add_argument("table", choices=(*TABLES, ethucy.NAME, study.NAME),
+                        help="which table to build (ethucy: Table-1 rows on the 5 ETH/UCY splits; "
+                             "study: the model study, conf/experiment/study_*.yaml)")
     parser.add_argument("roots", nargs="*", type=Path, default=[Path("outputs")],
                         help="directories searched recursively for metrics.json "
                              "(default: outputs/)")
@@ -55,6 +56,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"no runs found: no metrics.json below {where}", file=sys.stderr)
         return 1
     out_dir = args.out if args.out is not None else roots[0]
+    if args.table in (ethucy.NAME, study.NAME) and args.figure:
+        print("--figure: only table1 and table2 have a figure", file=sys.stderr)
+        return 2
+    if args.table == study.NAME:
+        frame = study.summary(collect_runs(roots))
+        if frame.empty:
+            print(f"no model-study runs below {where}", file=sys.stderr)
+            return 1
+        sys.stdout.write(study.render_markdown(frame, max(args.decimals, 3)))
+        print("wrote " + ", ".join(map(str, study.write(frame, out_dir, max(args.decimals, 3)))))
+        return 0
     if args.table == ethucy.NAME:
         if args.figure:
             print("--figure: only table1 and table2 have a figure", file=sys.stderr)

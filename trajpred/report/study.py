@@ -20,22 +20,29 @@ NAME = "study"
 SHOWN = ("ADE", "FDE", "ANLL")
 
 
-#: Dataset name of the ETH/UCY average block: per seed, the mean over the scenes run.
-ETH_UCY_AVERAGE = "eth_ucy (average of the scenes run)"
+def eth_ucy_average_name(n_scenes: int) -> str:
+    """Dataset name of the ETH/UCY average block."""
+    return f"eth_ucy ({n_scenes}-scene average)"
 
 
 def _with_eth_ucy_average(ok: pd.DataFrame) -> pd.DataFrame:
-    """Add per-(row, seed) means over the ETH/UCY scenes, where a seed has every scene the row has."""
+    """Add per-(row, seed) means over the ETH/UCY scenes, for the seeds that have every scene any run has.
+
+    One scene set for every row, so the averages compare like with like; a
+    row whose seeds miss a scene gets no average until it has them all.
+    """
     eth = ok[ok["dataset"].str.startswith("eth_ucy_")]
     if eth.empty:
         return ok
+    n_scenes = eth["dataset"].nunique()
     parts = []
     for row, g in eth.groupby("row"):
-        n_scenes = g["dataset"].nunique()
         full = g.groupby("seed").filter(lambda s: s["dataset"].nunique() == n_scenes)
+        if full.empty:
+            continue
         means = full.groupby("seed")[list(SHOWN)].mean().reset_index()
         means["row"], means["label"] = row, g["label"].iloc[-1]
-        means["dataset"] = ETH_UCY_AVERAGE
+        means["dataset"] = eth_ucy_average_name(n_scenes)
         parts.append(means)
     return pd.concat([ok, *parts], ignore_index=True)
 
