@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -91,9 +92,9 @@ def test_kill_during_the_shard_write_then_a_rerun_cleans_up_and_builds(raw, tmp_
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     dm = TrajectoryDataModule(**dm_kwargs(raw, tmp_path / "cache"))
-    debris = [p for p in dm.processed_dir.parent.iterdir() if p.name.startswith(".")]
-    assert [owner_of(p.name, f".{dm.processed_dir.name}.tmp") for p in debris if not p.suffix == ".lock"] \
-        == [(proc.pid, debris[0].name.split("@", 1)[1])]  # the killed build's folder, tagged with its pid
+    debris = [p for p in dm.processed_dir.parent.iterdir() if p.name.startswith(".") and p.suffix != ".lock"]
+    assert [owner_of(p.name, f".{dm.processed_dir.name}.tmp") for p in debris] \
+        == [(proc.pid, socket.gethostname())]  # the killed build's folder, tagged with its pid
     assert not dm.processed_dir.exists()  # nothing a later run would trust
     capsys.readouterr()
     manifest = dm.prepare_data()

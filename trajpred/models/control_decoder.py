@@ -31,6 +31,7 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv
 
 from trajpred.errors import ConfigError
+from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 
 STATE_DIM = 4
 
@@ -90,10 +91,12 @@ class _ControlDecoder(nn.Module):
         eye = torch.eye(STATE_DIM, dtype=u.dtype, device=u.device)
         return L @ L.transpose(-1, -2) + self.q_floor * eye
 
-    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:  # pragma: no cover - abstract
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
+          blocks: DenseBlocks | None = None) -> Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+    def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor,
+                blocks: DenseBlocks | None = None) -> Tensor:
         """One control step, eq. 14.
 
         Args:
@@ -102,11 +105,14 @@ class _ControlDecoder(nn.Module):
             s_ref: states at the last observed step [A, 4] (reference for the
                 displacement features).
             edge_index: the last observed graph [2, E] (ignored without GNN).
+            blocks: the samples' dense layout, given when ``edge_index`` is
+                their complete graphs (the graph decoder then attends on
+                dense blocks, the same function); None: the edge list.
 
         Returns:
             ``u_{t+1}`` [A, d_u].
         """
-        g = self.g(s, u, s_ref, edge_index)
+        g = self.g(s, u, s_ref, edge_index, blocks)
         if self.stable:
             g = torch.tanh(g)
         return u @ self.transition().T + g @ self.B3.T
@@ -169,7 +175,8 @@ class NoGraphControlDecoder(_ControlDecoder):
         self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
         self.mlp_u = _mlp(control_dim, hidden, hidden)
 
-    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
+          blocks: DenseBlocks | None = None) -> Tensor:
         return self.mlp_s(self.state_features(s, s_ref)) * self.mlp_u(u)
 
 
@@ -190,6 +197,10 @@ class GraphControlDecoder(_ControlDecoder):
         edge_bandwidth: initial bandwidth of the distance weight (m).
         pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor, stable: as
             in :class:`NoGraphControlDecoder`.
+        dense_attention: where the model passes dense blocks (complete
+            graphs, little padding), attend on them
+            (:func:`~trajpred.models.dense_gat.gatv2_dense`, the same function,
+            fewer gathers and scatters); ``False``: always the PyG edge list.
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; edge_index: [2, E]; returns u_next [A, d_u].
@@ -208,6 +219,7 @@ class GraphControlDecoder(_ControlDecoder):
         noise_init_std: float = 0.1,
         q_floor: float = 1e-4,
         stable: bool = False,
+        dense_attention: bool = True,
     ) -> None:
         if hidden % heads:
             raise ConfigError(f"decoder: hidden={hidden} must be divisible by heads={heads}")
@@ -225,6 +237,7 @@ class GraphControlDecoder(_ControlDecoder):
         self.raw_bandwidth = nn.Parameter(bw + torch.log(-torch.expm1(-bw)))
         # Self loops are added explicitly with their exact edge feature.
         self.gnn = GATv2Conv(STATE_DIM, hidden // heads, heads=heads, edge_dim=5, add_self_loops=False, residual=True)
+        self.dense_attention = bool(dense_attention)
         self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
         self.mlp_u = _mlp(control_dim, hidden, 2 * hidden)
 
@@ -232,15 +245,24 @@ class GraphControlDecoder(_ControlDecoder):
     def bandwidth(self) -> Tensor:
         return F.softplus(self.raw_bandwidth)
 
-    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor) -> Tensor:
+    def _edge_features(self, dp: Tensor, dv: Tensor) -> Tensor:
+        """``(dp / pos_scale, dv / vel_scale, exp(-(|dp| / bw)^2))`` [..., 5] of source-minus-target offsets."""
+        w = torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
+        return torch.cat([dp / self.pos_scale, dv / self.vel_scale, w], dim=-1)
+
+    def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
+          blocks: DenseBlocks | None = None) -> Tensor:
+        feat = self.state_features(s, s_ref)
+        if blocks is not None and self.dense_attention:
+            sd = blocks.to_dense(s)  # [S, n, 4]; pairs [S, target i, source j]: the diagonal is the self loop
+            diff = sd.unsqueeze(1) - sd.unsqueeze(2)
+            edge = self._edge_features(diff[..., :2], diff[..., 2:])
+            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), edge, blocks))
+            return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * self.mlp_u(u)
         n = s.shape[0]
         loops = torch.arange(n, device=s.device).expand(2, n)
         ei = torch.cat([edge_index, loops], dim=1)
         src, dst = ei
-        dp = s[src, :2] - s[dst, :2]
-        dv = s[src, 2:] - s[dst, 2:]
-        w = torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
-        edge_feat = torch.cat([dp / self.pos_scale, dv / self.vel_scale, w], dim=-1)
-        feat = self.state_features(s, s_ref)
+        edge_feat = self._edge_features(s[src, :2] - s[dst, :2], s[src, 2:] - s[dst, 2:])
         h_graph = F.silu(self.gnn(feat, ei, edge_feat))
         return torch.cat([h_graph, self.mlp_s(feat)], dim=-1) * self.mlp_u(u)

@@ -13,6 +13,7 @@ import torch
 from torch import Tensor, nn
 
 from trajpred.data.sample import check_current_state
+from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
 from trajpred.models.prediction import Prediction
 
@@ -97,6 +98,9 @@ class ProposedModel(nn.Module):
             edge_attr=batch.edge_attr,
         )
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
+        ptr = getattr(batch, "ptr", None)
+        blocks = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
+        blocks = blocks if blocks.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
         s_ref = x[:, -1, :4]
         # Offset between the dynamics' frame and the sample frame (zero unless relative).
         offset = torch.cat([s_ref[:, :2], torch.zeros_like(s_ref[:, 2:])], dim=-1)
@@ -114,7 +118,7 @@ class ProposedModel(nn.Module):
             controls.append(u)
             noises.append(Q)
             if k + 1 < self.pred_len:
-                u = self.decoder(s + offset, u, s_ref=s_ref, edge_index=last_edges)
+                u = self.decoder(s + offset, u, s_ref=s_ref, edge_index=last_edges, blocks=blocks)
             s = s_next
         state = torch.stack(states, dim=1)
         P_all = torch.stack(covs, dim=1)
