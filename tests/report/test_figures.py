@@ -85,3 +85,21 @@ def test_control_components_and_acceleration_by_hand():
     np.testing.assert_allclose(np.abs(scores[..., 0].ravel()), np.abs(np.arange(6.0) - 2.5), atol=1e-6)
     acc = predicted_acceleration(np.array([[[2.0, 0.0], [2.0, 1.0]]]), np.array([[1.0, 0.0]]), 0.5)
     np.testing.assert_allclose(acc, [[[2.0, 0.0], [0.0, 2.0]]])
+
+
+def test_koopman_dynamics_figure_shows_the_lifted_step_and_a3():
+    import torch
+
+    from trajpred.bench.model import build_model, compose_model_config
+    from trajpred.figures.dynamics import discrete_steps, draw_dynamics
+
+    torch.manual_seed(0)
+    model = build_model(compose_model_config(data="sim_highway", model="proposed", dynamics="koopman"))
+    steps = discrete_steps(model, 0.2)
+    a1 = model.dynamics.A1.detach().double().numpy()
+    np.testing.assert_allclose(steps["I + Δt·A1 (lifted step)"], np.eye(a1.shape[0]) + 0.2 * a1)
+    mats = {k: v.detach().double().numpy() for k, v in model.interpretability().items()}
+    fig = draw_dynamics(mats, steps, title="koopman")
+    assert [ax.get_title().split(" ")[0] for ax in fig.axes if ax.images] == ["A1", "B1", "C", "A3", "B3"]
+    legend = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
+    assert legend[1].startswith("I + Δt·A1 (lifted step): ρ = ") and legend[2].startswith("A3 (control step): ρ = ")
