@@ -117,9 +117,14 @@ def user_error(err: BaseException) -> TrajpredError | None:
     return None
 
 
+#: Rank variables of the launchers DDP runs under: Lightning's own (LOCAL_RANK, NODE_RANK), torchrun (RANK),
+#: SLURM with several tasks (SLURM_PROCID).
+RANK_VARIABLES = ("LOCAL_RANK", "NODE_RANK", "RANK", "SLURM_PROCID")
+
+
 def is_ddp_worker() -> bool:
-    """Whether this process is a DDP worker Lightning launched (local or node rank > 0)."""
-    return any(int(os.environ.get(var, "0") or 0) > 0 for var in ("LOCAL_RANK", "NODE_RANK"))
+    """Whether this process is a DDP worker of rank > 0 (rank 0 writes the run directory)."""
+    return any(int(os.environ.get(var, "0") or 0) > 0 for var in RANK_VARIABLES)
 
 
 def main(cfg: DictConfig) -> dict:
