@@ -1,5 +1,6 @@
 """Scale-out through existing engines: Lightning DDP (2 CPU processes, gloo), Hydra's submitit launcher
-(local executor) and Hydra's Optuna sweeper, each on a tiny real run."""
+(local executor) and Hydra's Optuna sweeper, each on a tiny real run. The DDP equality check runs in
+``make test``; fast_dev_run, submitit and Optuna (a minute or more together) in ``make test-slow``."""
 from __future__ import annotations
 
 import json
@@ -63,6 +64,7 @@ def test_two_process_ddp_gives_the_test_metrics_of_one_process(raw, tmp_path):
         assert single[name] == pytest.approx(value, rel=1e-5, abs=1e-6), name
 
 
+@pytest.mark.slow  # each of these starts fresh interpreters and trains: make test-slow
 def test_ddp_fast_dev_run(raw, tmp_path):
     proc = run("trainer=ddp", "preset=tiny", "+trainer.fast_dev_run=true", "model=seq2seq",
                *data_args(raw, tmp_path / "cache"), f"hydra.run.dir={tmp_path / 'fdr'}")
@@ -70,6 +72,7 @@ def test_ddp_fast_dev_run(raw, tmp_path):
     assert json.loads((tmp_path / "fdr" / "metrics.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_submitit_local_executor_runs_a_job(raw, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     proc = run("-m", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10", "model=cv", "preset=tiny",
@@ -81,6 +84,7 @@ def test_submitit_local_executor_runs_a_job(raw, tmp_path):
     assert list((tmp_path / "sub" / ".submitit").rglob("*_submitted.pkl"))  # it went through submitit
 
 
+@pytest.mark.slow
 def test_optuna_search_runs_two_trials_on_the_validation_objective(raw, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_optuna_sweeper")
     out = tmp_path / "search"
