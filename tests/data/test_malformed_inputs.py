@@ -252,11 +252,22 @@ def _run_case(case: Case, root: Path) -> Outcome:
     return Outcome(raw, cache, subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600))
 
 
+#: Cases whose check another format's case already makes: run by ``make test-slow``, so ``make test``
+#: stays near 10 minutes (each case is a fresh ``python run.py``, about 5.5 s of imports).
+REPEATS = {"highd-infinite", "round-nan", "round-acceleration-beyond-bounds", "round-frame-rate-zero",
+           "round-renamed-column", "ind-not-a-number", "ind-zero-length", "interaction-zero-length",
+           "interaction-missing-column", "eth-non-utf8", "eth-empty-file", "highd-lane-markings"}
+
+
 @pytest.fixture(scope="module")
-def outcomes(tmp_path_factory) -> dict[str, Outcome]:
-    roots = {case.id: tmp_path_factory.mktemp(case.id) for case in CASES}
+def outcomes(request, tmp_path_factory) -> dict[str, Outcome]:
+    """Run the cases this session selected (all of them under ``-m slow`` too)."""
+    selected = {item.callspec.params["case"].id for item in request.session.items
+                if hasattr(item, "callspec") and isinstance(item.callspec.params.get("case"), Case)}
+    cases = [case for case in CASES if case.id in selected]
+    roots = {case.id: tmp_path_factory.mktemp(case.id) for case in cases}
     with ThreadPoolExecutor(max_workers=2) as pool:  # two CLI processes at a time: this machine has 2 cores
-        futures = {case.id: pool.submit(_run_case, case, roots[case.id]) for case in CASES}
+        futures = {case.id: pool.submit(_run_case, case, roots[case.id]) for case in cases}
         return {k: f.result() for k, f in futures.items()}
 
 
@@ -277,12 +288,14 @@ def clean_builds(tmp_path_factory) -> dict[str, dict]:
     return out
 
 
-def test_there_are_at_least_40_cases_over_all_five_sources():
-    assert len(CASES) >= 40 and len({c.id for c in CASES}) == len(CASES)
-    assert {c.source for c in CASES} == set(WRITERS)
+def test_there_are_at_least_40_cases_over_all_five_sources_in_the_fast_suite():
+    assert len({c.id for c in CASES}) == len(CASES) and REPEATS <= {c.id for c in CASES}
+    fast = [c for c in CASES if c.id not in REPEATS]
+    assert len(fast) >= 40 and {c.source for c in fast} == set(WRITERS)
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=[pytest.mark.slow] if c.id in REPEATS else [])
+                                  for c in CASES])
 def test_malformed_input_is_one_line_exit_2_and_nothing_trusted(case: Case, outcomes, clean_builds):
     result = outcomes[case.id]
     proc = result.proc
