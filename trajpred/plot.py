@@ -24,22 +24,17 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from trajpred.errors import TrajpredError
 from trajpred.figures import controls, curves, dynamics
 from trajpred.figures.output import save_figure
-from trajpred.figures.scene import ELLIPSE_SCALES, draw_compare, draw_scene
+from trajpred.figures.scene import ELLIPSE_SCALES, draw_compare, draw_scene, target_score
 from trajpred.inspect_run import first_scenes, load_run, model_label, predict_scenes, read_record, scene_meta
 
 
 def _scene_title(cfg, label: str, datamodule, sample, index: int, pred=None) -> str:
     meta = scene_meta(datamodule, sample, index)
-    score = ""
-    if pred is not None:
-        t = int(sample.target_mask.nonzero()[0, 0])
-        err = np.linalg.norm(pred.mean[t].numpy() - sample.y[t, :, :2].numpy(), axis=-1)[sample.fut_mask[t].numpy()]
-        score = f" · target ADE {err.mean():.2f} m, FDE {err[-1]:.2f} m" if err.size else ""
+    score = target_score(sample, pred) if pred is not None else ""
+    score = f" · {score}" if score else ""
     rec = meta["recording"] if meta["recording"] is not None else meta["recording_index"]
     return (f"{cfg.data.name} · {label} · test scene {index}{score}\n"
             f"recording {rec} · first observed frame {meta['first_frame']} · target track {meta['target_track']}"

@@ -14,8 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from trajpred.figures.output import new_figure
-
-TARGET_COLOUR, NEIGHBOUR_COLOUR = "tab:red", "tab:blue"
+from trajpred.figures.scene import NEIGHBOUR_COLOUR, TARGET_COLOUR
 
 
 def control_components(u: np.ndarray, k: int = 2) -> tuple[np.ndarray, np.ndarray]:

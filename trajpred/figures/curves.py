@@ -6,7 +6,6 @@ per registry row, one line per seed.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from matplotlib.figure import Figure
 
 from trajpred.errors import TrajpredError
 from trajpred.figures.output import new_figure
+from trajpred.report.collect import collect_runs
 
 #: Logged column -> what the curve shows.
 CURVES = {"train/loss_epoch": "train loss", "val/loss": "validation loss", "val/ADE": "validation ADE",
@@ -69,20 +69,17 @@ def draw_run_curves(curves: pd.DataFrame, *, title: str) -> Figure:
 
 def sweep_curves(root: Path) -> dict[tuple[str, str, str], pd.DataFrame]:
     """(dataset, row label, seed) -> per-epoch curves, for every run with a log below ``root``."""
+    runs = collect_runs([root])
     out = {}
-    for record_path in sorted(root.rglob("metrics.json")):
-        log = find_log(record_path.parent)
+    for run in runs.drop_duplicates("run_dir").itertuples(index=False):
+        log = find_log(Path(run.run_dir))
         if log is None:
             continue
-        try:
-            record = json.loads(record_path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        dataset = str((record.get("choices") or {}).get("data") or next(iter(record.get("metrics") or {}), "?"))
-        key = (dataset, str(record.get("label") or record.get("row") or "?"), str(record.get("seed")))
+        label = run.label if isinstance(run.label, str) else (run.row if isinstance(run.row, str) else "?")
+        seed = "?" if pd.isna(run.seed) else str(int(run.seed))
         curves = epoch_curves(log)
         if curves["val/ADE"].notna().any():
-            out[key] = curves
+            out[(str(run.dataset), label, seed)] = curves
     return out
 
 

@@ -68,6 +68,24 @@ def ellipse_steps(pred_len: int, every: int) -> list[int]:
     return steps
 
 
+def target_score(sample, pred) -> str:
+    """``"target ADE a m, FDE f m"`` over the target's valid future steps ("" when it has none)."""
+    t = int(sample.target_mask.nonzero()[0, 0])
+    err = np.linalg.norm(pred.mean[t].numpy() - sample.y[t, :, :2].numpy(), axis=-1)[sample.fut_mask[t].numpy()]
+    return f"target ADE {err.mean():.2f} m, FDE {err[-1]:.2f} m" if err.size else ""
+
+
+def _trajectory_points(sample, means) -> np.ndarray:
+    """Finite observed, true future and predicted positions [P, 2]: what the window must show.
+
+    Not the ellipses, which may be huge for a poorly trained model.
+    """
+    hist, obs = sample.x[..., :2].numpy(), sample.obs_mask.numpy().astype(bool)
+    gt, fut = sample.y[..., :2].numpy(), sample.fut_mask.numpy().astype(bool)
+    pts = np.concatenate([hist[obs], gt[fut], *(m.numpy().reshape(-1, 2) for m in means)])
+    return pts[np.isfinite(pts).all(axis=1)]
+
+
 #: Stretch the lateral axis once a scene is this many times longer than wide.
 STRETCH_ABOVE = 4.0
 
@@ -146,9 +164,7 @@ def draw_scene_on(ax, sample, pred, *, title: str, every: int = 5, ellipse: str 
                 ax.add_patch(Ellipse(tuple(mean[a, k]), 2 * major, 2 * minor, angle=angle, facecolor=pc,
                                      edgecolor=pc, alpha=0.18 if is_t else 0.10, lw=0.8, zorder=z))
     if limits is None:
-        # From the trajectories, not the ellipses, which may be huge for a poorly trained model.
-        pts = np.concatenate([hist[obs], gt[fut], mean.reshape(-1, 2)])
-        limits = scene_limits(pts[np.isfinite(pts).all(axis=1)], aspect=aspect)
+        limits = scene_limits(_trajectory_points(sample, [pred.mean]), aspect=aspect)
     xlim, ylim, stretch = limits
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
@@ -184,15 +200,11 @@ def draw_compare(sample, preds: dict[str, object], *, title: str, every: int = 5
     rows = math.ceil(n / cols)
     fig = new_figure(5.5 * cols, 4.8 * rows + 0.8)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
-    hist, obs = sample.x[..., :2].numpy(), sample.obs_mask.numpy().astype(bool)
-    gt, fut = sample.y[..., :2].numpy(), sample.fut_mask.numpy().astype(bool)
-    pts = np.concatenate([hist[obs], gt[fut], *(p.mean.numpy().reshape(-1, 2) for p in preds.values())])
-    limits = scene_limits(pts[np.isfinite(pts).all(axis=1)], aspect=5.5 / 4.8)
-    t = int(sample.target_mask.nonzero()[0, 0])
+    limits = scene_limits(_trajectory_points(sample, [p.mean for p in preds.values()]), aspect=5.5 / 4.8)
     for ax, (label, pred) in zip(axes, preds.items()):
-        err = np.linalg.norm(pred.mean[t].numpy() - gt[t], axis=-1)[fut[t]]
-        score = f": target ADE {err.mean():.2f} m, FDE {err[-1]:.2f} m" if err.size else ""
-        draw_scene_on(ax, sample, pred, title=f"{label}{score}", every=every, ellipse=ellipse, limits=limits)
+        score = target_score(sample, pred)
+        draw_scene_on(ax, sample, pred, title=f"{label}: {score}" if score else label, every=every,
+                      ellipse=ellipse, limits=limits)
     for ax in axes[n:]:
         ax.set_visible(False)
     with_cov = any(p.cov is not None for p in preds.values())

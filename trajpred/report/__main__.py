@@ -68,9 +68,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print("wrote " + ", ".join(map(str, study.write(frame, out_dir, max(args.decimals, 3)))))
         return 0
     if args.table == ethucy.NAME:
-        if args.figure:
-            print("--figure: only table1 and table2 have a figure", file=sys.stderr)
-            return 2
         rows = ethucy.build_rows(collect_runs(roots), paper=args.paper)
         if not any(r.source == "ours" for r in rows):
             print(f"no ETH/UCY Table-1 runs below {where}", file=sys.stderr)
