@@ -220,6 +220,32 @@ def _loss(pred, batch) -> torch.Tensor:
     return prediction_loss(pred, batch.y, batch.fut_mask, warmup=False)
 
 
+def model_overrides(sizes: Sizes, model: str) -> tuple[str, ...]:
+    """The size overrides that apply to ``model``: ``model.*`` keys size the proposed model only."""
+    return tuple(o for o in sizes.overrides if model == "proposed" or not o.startswith("model."))
+
+
+def make_train_step(net: torch.nn.Module, batch, params: list, *, name: str, sync=lambda: None):
+    """One training step as the benchmarks time it: Adam, the training loss, backward, clip 5, step.
+
+    Raises ``RuntimeError`` naming ``name`` on a non-finite loss.
+    """
+    opt = torch.optim.Adam(params, lr=1e-3)
+    net.train()
+
+    def train_step() -> None:
+        opt.zero_grad(set_to_none=True)
+        loss = _loss(net(batch), batch)
+        if not torch.isfinite(loss):
+            raise RuntimeError(f"{name}: non-finite loss {loss.item()} on the synthetic batch")
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, 5.0)
+        opt.step()
+        sync()
+
+    return train_step
+
+
 # --------------------------------------------------------------------------- one model
 
 
@@ -229,7 +255,7 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
     torch.manual_seed(0)
     cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
                                dynamics=dynamics or "ssm",
-                               overrides=tuple(o for o in sizes.overrides if model == "proposed" or not o.startswith("model.")))
+                               overrides=model_overrides(sizes, model))
     net = build_model(cfg)
     obs_len, pred_len = int(cfg.data.obs_len), int(cfg.data.pred_len)
     dt = 1.0 / float(cfg.data.sample_rate)
@@ -251,18 +277,7 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
     if params:
         batch = synthetic_batch(samples=sizes.batch_samples, nodes=sizes.nodes, obs_len=obs_len,
                                 pred_len=pred_len, dt=dt, seed=1).to(device)
-        opt = torch.optim.Adam(params, lr=1e-3)
-        net.train()
-
-        def train_step() -> None:
-            opt.zero_grad(set_to_none=True)
-            loss = _loss(net(batch), batch)
-            if not torch.isfinite(loss):
-                raise RuntimeError(f"{row['model']}: non-finite loss {loss.item()} on the synthetic batch")
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, 5.0)
-            opt.step()
-            sync()
+        train_step = make_train_step(net, batch, params, name=str(row["model"]), sync=sync)
 
         # The first step (fresh process: nothing cached by the allocator yet) gives the memory.
         saved = SavedTensors(exclude=[*params, *(v for _, v in batch if torch.is_tensor(v))])
@@ -295,7 +310,7 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
         row["train_samples_per_s"] = sizes.batch_samples / step_s
         row["train_step_times_s"] = steps
         row["train_spread"] = max(steps) / min(steps)
-        del opt, batch
+        del train_step, batch
         gc.collect()
 
     scene = synthetic_batch(samples=1, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len, dt=dt,

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -28,28 +27,20 @@ from trajpred.bench import REPO, machine_info, machine_line
 
 #: The child imports torch before trajpred, so the wait policy it gets is exactly the one given.
 _CHILD = """
-import json, os, statistics, sys, time
+import json, sys
 import torch
 threads, model, steps, quick = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4] == "1"
 torch.set_num_threads(threads)
 torch.manual_seed(0)
-from trajpred.bench.model import QUICK, build_model, compose_model_config, synthetic_batch, _loss
-overrides = tuple(o for o in QUICK.overrides if model == "proposed" or not o.startswith("model.")) if quick else ()
-cfg = compose_model_config(data="sim_highway", model=model, overrides=overrides)
+from trajpred.bench import median_time
+from trajpred.bench.model import QUICK, build_model, compose_model_config, make_train_step, model_overrides
+from trajpred.bench.model import synthetic_batch
+cfg = compose_model_config(data="sim_highway", model=model, overrides=model_overrides(QUICK, model) if quick else ())
 net = build_model(cfg)
 batch = synthetic_batch(samples=8 if quick else 64, nodes=11, obs_len=int(cfg.data.obs_len),
                         pred_len=int(cfg.data.pred_len), dt=0.2, seed=1)
-params = [p for p in net.parameters() if p.requires_grad]
-opt = torch.optim.Adam(params, lr=1e-3)
-def step():
-    opt.zero_grad(set_to_none=True)
-    _loss(net(batch), batch).backward()
-    opt.step()
-step()
-times = []
-for _ in range(steps):
-    t0 = time.perf_counter(); step(); times.append(time.perf_counter() - t0)
-print(json.dumps({"step_s": statistics.median(times)}))
+step = make_train_step(net, batch, [p for p in net.parameters() if p.requires_grad], name=model)
+print(json.dumps({"step_s": median_time(step, reps=steps, warmup=1)[0]}))
 """
 
 #: (label, OMP_WAIT_POLICY or None for torch's own default).
