@@ -1,9 +1,7 @@
 """A damaged or stale preprocessed cache is never trusted: it is rebuilt with a one-line notice."""
 from __future__ import annotations
 
-import json
 import os
-import shutil
 from pathlib import Path
 
 import pytest

@@ -188,8 +188,6 @@ REFERENCE_CV = {"eth": (0.995, 2.234), "hotel": (0.323, 0.617), "univ": (0.524, 
 @pytest.mark.skipif(not SHARED_ETH_UCY.is_dir(), reason="../shared/data/eth_ucy not present")
 @pytest.mark.parametrize("scene", ["eth", "zara1"])
 def test_constant_velocity_reproduces_the_reference_on_real_scenes(scene: str, tmp_path: Path) -> None:
-    import torch
-
     from trajpred.data.datamodule import TrajectoryDataModule
     from trajpred.metrics.functional import ade, fde
     from trajpred.models.baselines.kinematic import ConstantVelocity

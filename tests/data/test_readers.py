@@ -3,7 +3,6 @@ malformed case, and the real header samples in ../shared/data/formats."""
 from __future__ import annotations
 
 import math
-import os
 import shutil
 from pathlib import Path
 

@@ -13,7 +13,7 @@ import pytest
 import torch
 import yaml
 
-from support.synthetic import write_round_recording
+from support.synthetic import write_round_recordings
 from trajpred.errors import TrajpredError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,9 +41,7 @@ def default_run(tmp_path_factory) -> Path:
 
 def _trained_run(tmp_path_factory, *extra: str) -> Path:
     tmp = tmp_path_factory.mktemp("export_plot")
-    raw = tmp / "raw"
-    for i, name in enumerate(("00", "01")):
-        write_round_recording(raw, name=name, seed=i, n_frames=2500)
+    raw = write_round_recordings(tmp / "raw", n_frames=2500)
     run_dir = tmp / "run"
     proc = subprocess.run(
         [sys.executable, str(REPO / "run.py"), "data=round", f"data.raw_dir={raw}", "data.recordings=null",

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from support.synthetic import write_round_recording
+from support.synthetic import write_round_recordings
 from trajpred.data.datamodule import TrajectoryDataModule
 from trajpred.errors import TrajpredError
 from trajpred.ownership import exclusive, owned_name, owner_is_gone, owner_of
@@ -50,9 +50,7 @@ def dm_kwargs(raw: Path, cache: Path) -> dict:
 
 @pytest.fixture
 def raw(tmp_path: Path) -> Path:
-    for i, name in enumerate(("00", "01")):
-        write_round_recording(tmp_path / "raw", name=name, seed=i, n_frames=1500)
-    return tmp_path / "raw"
+    return write_round_recordings(tmp_path / "raw", n_frames=1500)
 
 
 def test_owned_names_round_trip_and_a_dead_owner_is_known():

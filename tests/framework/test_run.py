@@ -2,29 +2,20 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from support.synthetic import write_round_recording
+from support.cli import run_py as run
+from support.synthetic import write_round_recordings
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="session")
 def raw_round(tmp_path_factory) -> Path:
-    raw = tmp_path_factory.mktemp("raw_round")
-    for i, name in enumerate(("00", "01")):
-        write_round_recording(raw, name=name, seed=i)
-    return raw
-
-
-def run(*overrides: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(REPO / "run.py"), *overrides], cwd=cwd, capture_output=True,
-                          text=True, timeout=600)
+    return write_round_recordings(tmp_path_factory.mktemp("raw_round"))
 
 
 def round_overrides(raw: Path, tmp: Path, run_dir: str) -> list[str]:

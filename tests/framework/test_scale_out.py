@@ -4,13 +4,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from support.synthetic import write_round_recording
+from support.cli import run_py as run
+from support.synthetic import write_round_recordings
 from trajpred.data.datamodule import EvalShardSampler
 
 REPO = Path(__file__).resolve().parents[2]
@@ -18,15 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def raw(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("raw_scale")
-    for i, name in enumerate(("00", "01")):
-        write_round_recording(path, name=name, seed=i)
-    return path
-
-
-def run(*args: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(REPO / "run.py"), *args], cwd=REPO, capture_output=True, text=True,
-                          timeout=timeout)
+    return write_round_recordings(tmp_path_factory.mktemp("raw_scale"))
 
 
 def data_args(raw: Path, cache: Path) -> list[str]:

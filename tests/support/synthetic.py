@@ -147,3 +147,10 @@ def write_eth_ucy_scene(scene_dir: Path, *, n_peds: int = 10, n_frames: int = 60
         (scene_dir / split / f"{split}.txt").write_text(
             "".join(f"{f}\t{p:.1f}\t{x:.3f}\t{y:.3f}\n" for f, p, x, y in lines))
     return scene_dir
+
+
+def write_round_recordings(out_dir: Path, *, names: tuple[str, ...] = ("00", "01"), **kwargs) -> Path:
+    """Several :func:`write_round_recording` files in one folder, recording ``i`` with seed ``i``."""
+    for seed, name in enumerate(names):
+        write_round_recording(out_dir, name=name, seed=seed, **kwargs)
+    return out_dir
