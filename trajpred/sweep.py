@@ -19,10 +19,11 @@ from pathlib import Path
 from trajpred.data.readers.eth_ucy import SCENES
 from trajpred.errors import TrajpredError
 from trajpred.ownership import exclusive
-from trajpred.report import ethucy, study
-from trajpred.report.collect import collect_runs, status_of_runs
+from trajpred.report import ethucy
+from trajpred.report.__main__ import main as report_main
+from trajpred.report.collect import status_of_runs
 from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
-from trajpred.report.tables import build_table, render_terminal, write_table
+from trajpred.report.tables import TABLES
 
 REPO = Path(__file__).resolve().parents[1]
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
@@ -133,20 +134,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if proc.returncode != 0:
             print(f"sweep exited with status {proc.returncode}; the table shows what finished", file=sys.stderr)
-    if args.table == "study":
-        frame = study.summary(collect_runs([out]))
-        print(study.render_markdown(frame))
-        written = study.write(frame, out)
-    elif args.table == "ethucy":
-        rows_out = ethucy.build_rows(collect_runs([out]), paper=args.paper)
-        print(ethucy.render_markdown(rows_out))
-        written = ethucy.write(rows_out, out)
-    else:
-        table = build_table(collect_runs([out]), args.table, datasets=datasets, paper=args.paper)
-        print(render_terminal(table))
-        written = write_table(table, out)
-    for path in written:
-        print(f"wrote {path}")
+    # The table exactly as `python -m trajpred.report` prints and writes it (also when nothing finished).
+    report_argv = [args.table, str(out), *(["--paper"] if args.paper else [])]
+    if args.table in TABLES:
+        report_argv += ["--datasets", ",".join(datasets)]
+    report_main(report_argv)
     return 0
 
 
