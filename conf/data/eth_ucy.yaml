@@ -24,3 +24,6 @@ batch_size: 64
 num_workers: 0
 preprocess_workers: 2
 cache_dir: ${cache_dir}
+# Random rotation of every training scene: held-out scenes walk in other directions
+# than the training scenes (HOTEL mostly along y). Validation and test are never rotated.
+augment_rotation: true

@@ -12,6 +12,7 @@ import torch
 from torch.utils.data import DistributedSampler
 from torch_geometric.loader import DataLoader
 
+from trajpred.data.augment import RandomRotation
 from trajpred.data.dataset import ShardDataset
 from trajpred.data.protocol import Protocol
 from trajpred.data.shards import build_dataset, settings_key
@@ -62,6 +63,10 @@ class TrajectoryDataModule(L.LightningDataModule):
         num_workers: DataLoader worker processes.
         preprocess_workers: recordings preprocessed in parallel.
         cache_dir: where simulated and preprocessed data live.
+        augment_rotation: rotate every training sample about its frame origin
+            by a random angle (:class:`~trajpred.data.augment.RandomRotation`);
+            validation and test samples are never changed. Only for sources
+            without lanes (ETH/UCY's default).
         **protocol: fields of :class:`trajpred.data.protocol.Protocol`
             (``obs_len``, ``pred_len``, ``radius`` ...).
     """
@@ -79,6 +84,7 @@ class TrajectoryDataModule(L.LightningDataModule):
         num_workers: int = 0,
         preprocess_workers: int = 2,
         cache_dir: str = "data_cache",
+        augment_rotation: bool = False,
         **protocol,
     ) -> None:
         super().__init__()
@@ -102,6 +108,8 @@ class TrajectoryDataModule(L.LightningDataModule):
         self.preprocess_workers = preprocess_workers
         self.cache_dir = Path(cache_dir)
         self.datasets: dict[str, ShardDataset] = {}
+        # Built here so that a wrong source is refused before any preprocessing.
+        self.train_transform = RandomRotation(source=source) if augment_rotation else None
 
     @property
     def processed_dir(self) -> Path:
@@ -151,7 +159,9 @@ class TrajectoryDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         for split in ("train", "val", "test"):
             if split not in self.datasets:
-                self.datasets[split] = ShardDataset(self.processed_dir, split)
+                self.datasets[split] = ShardDataset(
+                    self.processed_dir, split, transform=self.train_transform if split == "train" else None
+                )
         for split, ds in self.datasets.items():
             if len(ds) == 0:
                 raise DataError(f"{self.processed_dir}: the {split} split is empty; "

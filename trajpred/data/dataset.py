@@ -1,6 +1,7 @@
 """Map-style dataset over the shards of one split."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -26,16 +27,18 @@ class ShardDataset(Dataset):
     Args:
         root: dataset directory written by :func:`trajpred.data.shards.build_dataset`.
         split: ``"train"``, ``"val"`` or ``"test"``.
+        transform: applied to every sample on access (PyG style), e.g.
+            :class:`trajpred.data.augment.RandomRotation` for training.
     """
 
-    def __init__(self, root: str | Path, split: str) -> None:
+    def __init__(self, root: str | Path, split: str, transform: Callable[[Data], Data] | None = None) -> None:
         root = Path(root)
         manifest = read_manifest(root)
         if manifest is None:
             raise DataError(f"{root}: no preprocessed dataset here (manifest.json missing); run prepare_data first")
         if split not in manifest["shards"]:
             raise DataError(f"{root}/manifest.json: no split {split!r}; expected one of {sorted(manifest['shards'])}")
-        self.root, self.split, self.manifest = root, split, manifest
+        self.root, self.split, self.manifest, self.transform = root, split, manifest, transform
         parts = [_load_shard(root / name) for name in manifest["shards"][split]]
         node_keys = ("x", "obs_mask", "y", "fut_mask", "static")
         graph_keys = ("origin", "flip", "meta")
@@ -53,4 +56,5 @@ class ShardDataset(Dataset):
     def __getitem__(self, i: int) -> Data:
         lo, hi = int(self._ptr[i]), int(self._ptr[i + 1])
         nodes = {k: v[lo:hi] for k, v in self._nodes.items()}
-        return make_sample(**nodes, **{k: v[i] for k, v in self._graphs.items()})
+        sample = make_sample(**nodes, **{k: v[i] for k, v in self._graphs.items()})
+        return sample if self.transform is None else self.transform(sample)
