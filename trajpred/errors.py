@@ -1,4 +1,7 @@
 """Errors that reach the user as one clear line."""
+from __future__ import annotations
+
+from omegaconf.errors import MissingMandatoryValue
 
 
 class TrajpredError(Exception):
@@ -16,3 +19,16 @@ class DataError(TrajpredError):
 
 class ConfigError(TrajpredError):
     """A configuration value is out of range or inconsistent."""
+
+
+def user_error(err: BaseException) -> TrajpredError | None:
+    """The user-facing error behind ``err`` (Hydra wraps errors raised in ``instantiate``)."""
+    seen: BaseException | None = err
+    while seen is not None:
+        if isinstance(seen, TrajpredError):
+            return seen
+        if isinstance(seen, MissingMandatoryValue):
+            key = seen.full_key or "?"
+            return TrajpredError(f"{key} is not set: pass {key}=... on the command line")
+        seen = seen.__cause__ or seen.__context__
+    return None

@@ -28,12 +28,12 @@ from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch_geometric.data import Batch, Data
 
+from trajpred import REPO_ROOT
 import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
 from trajpred.atomic import write_atomic  # noqa: F401  (re-exported for export/plot)
 from trajpred.errors import TrajpredError
 from trajpred.models.prediction import Prediction
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 class LoadedRun(NamedTuple):
@@ -172,7 +172,7 @@ def _resolve_path(value: str | None, run_dir: Path) -> str | None:
 
 def _instantiate(config, **kwargs):
     """``hydra.utils.instantiate``, with the user-facing error unwrapped from Hydra's wrapper."""
-    from trajpred.train import user_error
+    from trajpred.errors import user_error
 
     try:
         return instantiate(config, **kwargs)

@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from trajpred import REPO_ROOT
 from trajpred.data.readers.eth_ucy import SCENES
 from trajpred.errors import TrajpredError
 from trajpred.ownership import exclusive
@@ -25,14 +26,13 @@ from trajpred.report.collect import status_of_runs
 from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
 from trajpred.report.tables import TABLES
 
-REPO = Path(__file__).resolve().parents[1]
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
 SWEEP_LOCK = ".sweep.lock"
 
 
 def experiments(table: str) -> dict[str, str]:
     """Registry row -> experiment config name, for the rows that have a config."""
-    conf = REPO / "conf" / "experiment"
+    conf = REPO_ROOT / "conf" / "experiment"
     if table == "table2":
         rows = {row: row for row in TABLE2_ROWS}
     elif table == "ethucy":
@@ -65,7 +65,7 @@ def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: 
     """
     exps = {r: e for r, e in experiments(table).items() if rows is None or r in rows}
     cmd = [
-        sys.executable, str(REPO / "run.py"), "--multirun",
+        sys.executable, str(REPO_ROOT / "run.py"), "--multirun",
         f"experiment={','.join(exps.values())}",
         *data_grid(datasets, list(scenes)),
         f"seed={','.join(str(s) for s in seeds)}",
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             # Two sweeps into one --out interleave Lightning's CSV logs: the second refuses.
             with exclusive(out / SWEEP_LOCK, busy=f"--out {out}: another sweep is writing there; "
                                                   "wait for it to finish or pass another --out"):
-                proc = subprocess.run(cmd, cwd=REPO)
+                proc = subprocess.run(cmd, cwd=REPO_ROOT)
         except TrajpredError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2

@@ -25,14 +25,13 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import MissingMandatoryValue
 
+from trajpred import REPO_ROOT
 from trajpred.atomic import write_json_atomic
-from trajpred.errors import TrajpredError
+from trajpred.errors import TrajpredError, user_error
+from trajpred.metric_names import METRICS
 from trajpred.ownership import exclusive
 
-METRIC_NAMES = ("ADE", "FDE", "MR", "APDE", "ANLL", "FNLL")
-REPO_ROOT = Path(__file__).resolve().parents[1]
 #: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
 RUN_LOCK = ".run.lock"
 
@@ -49,8 +48,8 @@ def git_commit() -> str | None:
 
 
 def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -> str:
-    head = f"{'dataset':<14}{'model':<22}" + "".join(f"{m:>9}" for m in METRIC_NAMES)
-    cells = "".join(f"{'—':>9}" if results.get(m) is None else f"{results[m]:>9.3f}" for m in METRIC_NAMES)
+    head = f"{'dataset':<14}{'model':<22}" + "".join(f"{m:>9}" for m in METRICS)
+    cells = "".join(f"{'—':>9}" if results.get(m) is None else f"{results[m]:>9.3f}" for m in METRICS)
     return f"{head}\n{dataset:<14}{label:<22}{cells}"
 
 
@@ -101,19 +100,6 @@ def own_checkpoint(path: str | None, checkpoints: Path) -> str | None:
         return str(resolved)
     print(f"warning: ignoring best checkpoint {path}: not a file in this run's {checkpoints}; "
           "testing the current weights", file=sys.stderr)
-    return None
-
-
-def user_error(err: BaseException) -> TrajpredError | None:
-    """The user-facing error behind ``err`` (Hydra wraps errors raised in ``instantiate``)."""
-    seen: BaseException | None = err
-    while seen is not None:
-        if isinstance(seen, TrajpredError):
-            return seen
-        if isinstance(seen, MissingMandatoryValue):
-            key = seen.full_key or "?"
-            return TrajpredError(f"{key} is not set: pass {key}=... on the command line")
-        seen = seen.__cause__ or seen.__context__
     return None
 
 

@@ -13,9 +13,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from trajpred import REPO_ROOT
+
 #: Repository root (``conf/`` lives here; the package is installed editable).
-REPO = Path(__file__).resolve().parents[2]
-CONF = REPO / "conf"
+CONF = REPO_ROOT / "conf"
 
 
 def cpu_model() -> str:

@@ -23,7 +23,8 @@ import subprocess
 import sys
 import time
 
-from trajpred.bench import REPO, machine_info, machine_line
+from trajpred import REPO_ROOT
+from trajpred.bench import machine_info, machine_line
 
 #: The child imports torch before trajpred, so the wait policy it gets is exactly the one given.
 _CHILD = """
@@ -57,7 +58,7 @@ def _measure(model: str, threads: int, policy: str | None, *, steps: int, quick:
     if policy is not None:
         env["OMP_WAIT_POLICY"] = policy
     proc = subprocess.run([sys.executable, "-c", _CHILD, str(threads), model, str(steps), "1" if quick else "0"],
-                          cwd=REPO, env=env, capture_output=True, text=True, timeout=1800)
+                          cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         raise RuntimeError(f"thread benchmark child failed: {proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])["step_s"]

@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from trajpred.figures.output import new_figure
-from trajpred.report.paper import METRICS
+from trajpred.metric_names import METRICS, NLL_METRICS
 from trajpred.report.tables import Table
 
 
@@ -60,7 +60,7 @@ def draw_table(table: Table, *, title: str) -> Figure:
         ax.set_xticks(range(len(blocks)), [block.dataset for block in blocks], fontsize=8)
         ax.set_title(f"{metric} (lower is better)" if drew else f"{metric}: no values", fontsize=9)
         ax.grid(True, axis="y", lw=0.4, alpha=0.5)
-        if metric in ("ANLL", "FNLL"):
+        if metric in NLL_METRICS:
             ax.axhline(0, color="0.5", lw=0.6)
     handles = [Patch(color=colours[k], label=labels[k]) for k in keys]
     handles.append(Line2D([], [], marker="*", ls="", color="black", label="best of our rows (★, black edge)"))

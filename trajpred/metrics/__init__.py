@@ -17,14 +17,11 @@ from __future__ import annotations
 
 from torchmetrics import MetricCollection
 
+from trajpred.metric_names import METRICS, NLL_METRICS, POINT_METRICS
 from trajpred.metrics.displacement import ADE, APDE, FDE, MissRate
 from trajpred.metrics.functional import gaussian_nll_2d, kde_nll_2d, mixture_nll_2d
 from trajpred.metrics.nll import ANLL, FNLL
 
-#: Keys of :func:`paper_metrics` that need positions only.
-POINT_METRICS: tuple[str, ...] = ("ADE", "FDE", "MR", "APDE")
-#: Keys of :func:`paper_metrics` that need a covariance.
-NLL_METRICS: tuple[str, ...] = ("ANLL", "FNLL")
 
 
 def paper_metrics(miss_threshold: float = 2.0, *, include_nll: bool = True) -> MetricCollection:
@@ -43,16 +40,10 @@ def paper_metrics(miss_threshold: float = 2.0, *, include_nll: bool = True) -> M
         A collection with keys ``"ADE", "FDE", "MR", "APDE"`` (+ ``"ANLL", "FNLL"``);
         call ``update(pred, target, mask, cov=cov)``.
     """
-    metrics = {
-        "ADE": ADE(),
-        "FDE": FDE(),
-        "MR": MissRate(threshold=miss_threshold),
-        "APDE": APDE(),
-    }
-    if include_nll:
-        metrics["ANLL"] = ANLL()
-        metrics["FNLL"] = FNLL()
-    return MetricCollection(metrics, compute_groups=False)
+    build = {"ADE": ADE, "FDE": FDE, "MR": lambda: MissRate(threshold=miss_threshold), "APDE": APDE,
+             "ANLL": ANLL, "FNLL": FNLL}
+    names = METRICS if include_nll else POINT_METRICS
+    return MetricCollection({name: build[name]() for name in names}, compute_groups=False)
 
 
 __all__ = [
@@ -62,6 +53,7 @@ __all__ = [
     "APDE",
     "ANLL",
     "FNLL",
+    "METRICS",
     "POINT_METRICS",
     "NLL_METRICS",
     "paper_metrics",

@@ -32,6 +32,7 @@ from torch_geometric.nn import GATv2Conv
 
 from trajpred.errors import ConfigError
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
+from trajpred.models.softplus import inv_softplus
 
 STATE_DIM = 4
 
@@ -76,7 +77,7 @@ class _ControlDecoder(nn.Module):
             self.noise.weight.mul_(0.01)
             self.noise.bias.zero_()
             s = torch.tensor(noise_init_std)
-            self.noise.bias[rows == cols] = s + torch.log(-torch.expm1(-s))
+            self.noise.bias[rows == cols] = inv_softplus(s)
 
     def state_features(self, s: Tensor, s_ref: Tensor) -> Tensor:
         """``[(p - p_ref)/pos_scale, v/vel_scale]``. Shapes: s, s_ref [A, 4] -> [A, 4]."""
@@ -234,7 +235,7 @@ class GraphControlDecoder(_ControlDecoder):
             q_floor=q_floor,
         )
         bw = torch.tensor(float(edge_bandwidth))
-        self.raw_bandwidth = nn.Parameter(bw + torch.log(-torch.expm1(-bw)))
+        self.raw_bandwidth = nn.Parameter(inv_softplus(bw))
         # Self loops are added explicitly with their exact edge feature.
         self.gnn = GATv2Conv(STATE_DIM, hidden // heads, heads=heads, edge_dim=5, add_self_loops=False, residual=True)
         self.dense_attention = bool(dense_attention)

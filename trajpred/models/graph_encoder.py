@@ -32,6 +32,7 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv
 
 from trajpred.errors import ConfigError
+from trajpred.models.softplus import inv_softplus
 
 #: Default divisors for the 9 node features x, y, vx, vy, ax, ay, heading,
 #: ctx0, ctx1: 50 m, 10 m/s, 3 m/s^2; heading's entry is unused (it is encoded
@@ -190,7 +191,7 @@ class GraphEncoder(nn.Module):
         )
         # softplus^-1(bandwidth): the bandwidth stays positive without clamping
         bw = torch.tensor(float(edge_bandwidth))
-        self.raw_bandwidth = nn.Parameter(bw + torch.log(-torch.expm1(-bw)))
+        self.raw_bandwidth = nn.Parameter(inv_softplus(bw))
         self.conv = GATv2Conv(
             self.scaler.out_features,
             out_features // heads,

@@ -38,6 +38,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from trajpred.models.softplus import inv_softplus
+
 try:  # optional fused CUDA kernel; not needed (and not installed) on CPU
     from mamba_ssm.ops.selective_scan_interface import selective_scan_fn as _fused_selective_scan
 except ImportError:  # pragma: no cover - depends on the environment
@@ -220,7 +222,7 @@ class MambaBlock(nn.Module):
         dt = torch.exp(torch.rand(self.d_inner) * (math.log(dt_max) - math.log(dt_min)) + math.log(dt_min))
         dt = dt.clamp(min=dt_init_floor)
         with torch.no_grad():
-            self.dt_proj.bias.copy_(dt + torch.log(-torch.expm1(-dt)))
+            self.dt_proj.bias.copy_(inv_softplus(dt))
         # S4D-real: A_n = -(n + 1), shared by all channels.
         a = torch.arange(1, d_state + 1, dtype=torch.float32).repeat(self.d_inner, 1)
         self.A_log = nn.Parameter(torch.log(a))

@@ -20,8 +20,8 @@ Typical use::
 or ``python -m trajpred.report table2 outputs/ --paper``.
 """
 from trajpred.report.collect import collect_runs, find_metrics_files, status_of_runs
+from trajpred.metric_names import METRICS
 from trajpred.report.paper import (
-    METRICS,
     PAPER_TABLE1,
     PAPER_TABLE2,
     TABLE1_ROWS,

@@ -20,7 +20,7 @@ from typing import Any, Optional, Sequence
 import pandas as pd
 
 from trajpred.ownership import owner_is_gone
-from trajpred.report.paper import METRICS
+from trajpred.metric_names import METRICS
 
 METRICS_FILE = "metrics.json"
 STATUSES = ("ok", "failed", "running")

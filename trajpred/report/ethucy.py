@@ -20,7 +20,8 @@ import pandas as pd
 
 from trajpred.atomic import write_text_atomic
 from trajpred.data.readers.eth_ucy import SCENES
-from trajpred.report.paper import METRICS, TABLE1_ROWS
+from trajpred.metric_names import METRICS
+from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.tables import DASH, fmt_mean_std, latex_escape
 
 NAME = "ethucy"

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 from typing import Mapping, Optional
 
-#: The six metrics, in the paper's column order. All are lower-is-better.
-METRICS: tuple[str, ...] = ("ADE", "FDE", "MR", "APDE", "ANLL", "FNLL")
+from trajpred.metric_names import METRICS
 
 Row = tuple[Optional[float], ...]  # one value per METRICS entry
 

@@ -31,8 +31,8 @@ from typing import Any, Iterable, Optional, Sequence
 
 import pandas as pd
 
+from trajpred.metric_names import METRICS
 from trajpred.report.paper import (
-    METRICS,
     TABLE2_ROWS,
     TABLE2_SWITCHES,
     paper_reference,
