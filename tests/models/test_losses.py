@@ -1,7 +1,7 @@
 import torch
 
 from trajpred.metrics.functional import gaussian_nll_2d
-from trajpred.models.losses import masked_gaussian_nll, masked_huber, masked_mse
+from trajpred.models.losses import masked_displacement, masked_gaussian_nll, masked_huber, masked_mse
 from trajpred.models.prediction import Prediction
 
 
@@ -33,10 +33,22 @@ def test_masked_mse_and_huber():
     torch.testing.assert_close(masked_huber(pred, target, mask, delta=1.0), hub)
 
 
+def test_displacement_loss_is_ade_by_hand():
+    # errors (3, 4) and (0, 0) at two valid points, a huge error at the masked one: mean of 5 and 0.
+    mean = torch.tensor([[[3.0, 4.0], [1.0, 1.0], [100.0, 0.0]]], requires_grad=True)
+    target = torch.tensor([[[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]])
+    mask = torch.tensor([[True, True, False]])
+    loss = masked_displacement(mean, target, mask)
+    assert loss.item() == 2.5
+    loss.backward()
+    # d/dp ||p|| / 2 = p / (2 ||p||); zero at the exact point (subgradient, not NaN) and at the masked one.
+    torch.testing.assert_close(mean.grad, torch.tensor([[[0.3, 0.4], [0.0, 0.0], [0.0, 0.0]]]))
+
+
 def test_empty_mask_gives_zero_with_grad_and_invalid_points_do_not_leak():
     pred, target, _ = _pred(seed=2)
     empty = torch.zeros(3, 4, dtype=torch.bool)
-    for fn in (masked_gaussian_nll, masked_mse, masked_huber):
+    for fn in (masked_gaussian_nll, masked_mse, masked_huber, masked_displacement):
         loss = fn(pred, target, empty)
         assert loss.ndim == 0 and loss.item() == 0.0
         loss.backward()

@@ -9,10 +9,10 @@ from torch import Tensor, nn
 
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.metrics import NLL_METRICS, paper_metrics
-from trajpred.models.losses import masked_huber, masked_mse, prediction_loss
+from trajpred.models.losses import masked_displacement, masked_huber, masked_mse, prediction_loss
 from trajpred.models.prediction import Prediction
 
-WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber}
+WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber, "l2": masked_displacement}
 
 
 class PredictionSystem(L.LightningModule):
@@ -33,7 +33,9 @@ class PredictionSystem(L.LightningModule):
         lr: Adam learning rate.
         weight_decay: Adam weight decay.
         warmup_epochs: epochs of point loss before the NLL.
-        warmup_loss: that point loss, ``"mse"`` or ``"huber"``.
+        warmup_loss: that point loss: ``"mse"``, ``"huber"`` or ``"l2"`` (the
+            mean Euclidean error, ADE itself); also the loss of point predictors
+            and the ``point_weight`` term.
         point_weight: after the warm-up, Gaussian NLL + ``point_weight`` x
             that point loss (0: the NLL alone).
         lr_decay: multiplicative learning-rate decay per epoch (1 = none).

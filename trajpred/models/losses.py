@@ -62,6 +62,23 @@ def masked_mse(pred: Prediction | Tensor, target: Tensor, mask: Tensor) -> Tenso
     return _mean_valid((mean[m] - _positions(target)[m]).pow(2).sum(-1))
 
 
+def masked_displacement(pred: Prediction | Tensor, target: Tensor, mask: Tensor) -> Tensor:
+    """Mean Euclidean position error ``||p_hat - p||`` over valid points (m): ADE as a loss.
+
+    MSE's minimiser is the conditional mean, ADE's the spatial median; on
+    multi-modal futures (a pedestrian that may turn either way) the two differ,
+    and a model scored by ADE is better trained on it. The gradient at a zero
+    error is 0 (a subgradient), not NaN.
+
+    Args:
+        pred: a prediction, or predicted positions [A, T, 2].
+        target: [A, T, >=2]; mask: [A, T] bool.
+    """
+    mean = pred.mean if isinstance(pred, Prediction) else pred
+    m = mask.bool()
+    return _mean_valid(torch.linalg.vector_norm(mean[m] - _positions(target)[m], dim=-1))
+
+
 def masked_huber(pred: Prediction | Tensor, target: Tensor, mask: Tensor, *, delta: float = 1.0) -> Tensor:
     """Mean Huber loss of the position error over valid points, summed over x and y.
 
