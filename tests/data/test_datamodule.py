@@ -5,6 +5,7 @@ import functools
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -152,3 +153,30 @@ def test_simulated_highway_end_to_end(tmp_path):
     assert (target_x[:, :, 2] > 0).all()
     # Lane context features are scaled to [-1, 1].
     assert batch.x[..., 7:9].abs().max() <= 1.0
+
+
+def _recording_arrays(valid: list[list[bool]], first_id: float) -> dict:
+    """Hand-made preprocess output: S samples x N slots, node features = a running node id."""
+    valid_a = np.array(valid)
+    s, n = valid_a.shape
+    feat = np.zeros((s, n, 5, 9), np.float32)
+    feat[..., 0] = (first_id + np.arange(s * n).reshape(s, n))[..., None]
+    return {"feat": feat, "present": np.ones((s, n, 5), bool), "static": np.zeros((s, n, 8), np.float32),
+            "node_valid": valid_a, "origin": np.zeros((s, 2), np.float32), "flip": np.ones((s, 2), np.float32),
+            "meta": np.arange(3 * s).reshape(s, 3) + 100 * first_id}
+
+
+def test_packed_recordings_concatenate_and_slice_into_shards() -> None:
+    from trajpred.data.shards import concat_packed, pack, slice_packed
+
+    # recording A: 2 samples in 3 slots (1 and 2 valid nodes); B: 1 sample in 2 slots (both valid)
+    a = pack(_recording_arrays([[True, False, False], [True, True, False]], 0.0), obs_len=2)
+    b = pack(_recording_arrays([[True, True]], 10.0), obs_len=2)
+    both = concat_packed([a, b])
+    assert both["node_ptr"].tolist() == [0, 1, 3, 5]
+    assert both["x"][:, 0, 0].tolist() == [0.0, 3.0, 4.0, 10.0, 11.0]  # valid slots only, in order
+    shard = slice_packed(both, 1, 3)
+    assert shard["node_ptr"].tolist() == [0, 2, 4]
+    assert shard["x"][:, 0, 0].tolist() == [3.0, 4.0, 10.0, 11.0]
+    assert shard["meta"][:, 0].tolist() == [3, 1000]
+    assert list(shard) == list(a)  # pack's key order: shard files are byte-identical to a whole-split pack

@@ -76,55 +76,57 @@ def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) ->
     return h.hexdigest()
 
 
-def pack(arrays: dict[str, np.ndarray], obs_len: int) -> dict[str, torch.Tensor]:
+def pack(arrays: dict[str, np.ndarray], obs_len: int) -> dict[str, np.ndarray]:
     """Drop empty node slots and flatten nodes; ``node_ptr`` delimits samples.
 
-    Returns tensors: ``x`` [sum N, T_obs, 9], ``obs_mask`` [sum N, T_obs],
-    ``y`` [sum N, T_pred, 6], ``fut_mask`` [sum N, T_pred], ``static``
-    [sum N, 8], ``node_ptr`` [S + 1], ``origin``/``flip`` [S, 2], ``meta`` [S, 3].
+    Returns arrays (saved as tensors): ``x`` [sum N, T_obs, 9], ``obs_mask``
+    [sum N, T_obs], ``y`` [sum N, T_pred, 6], ``fut_mask`` [sum N, T_pred],
+    ``static`` [sum N, 8], ``node_ptr`` [S + 1], ``origin``/``flip`` [S, 2],
+    ``meta`` [S, 3].
     """
     valid = arrays["node_valid"]
     feat = arrays["feat"][valid]
     present = arrays["present"][valid]
     ptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
     return {
-        "x": torch.from_numpy(np.ascontiguousarray(feat[:, :obs_len])),
-        "obs_mask": torch.from_numpy(np.ascontiguousarray(present[:, :obs_len])),
-        "y": torch.from_numpy(np.ascontiguousarray(feat[:, obs_len:, :6])),
-        "fut_mask": torch.from_numpy(np.ascontiguousarray(present[:, obs_len:])),
-        "static": torch.from_numpy(arrays["static"][valid]),
-        "node_ptr": torch.from_numpy(ptr.astype(np.int64)),
-        "origin": torch.from_numpy(arrays["origin"]),
-        "flip": torch.from_numpy(arrays["flip"]),
-        "meta": torch.from_numpy(arrays["meta"]),
+        "x": np.ascontiguousarray(feat[:, :obs_len]),
+        "obs_mask": np.ascontiguousarray(present[:, :obs_len]),
+        "y": np.ascontiguousarray(feat[:, obs_len:, :6]),
+        "fut_mask": np.ascontiguousarray(present[:, obs_len:]),
+        "static": arrays["static"][valid],
+        "node_ptr": ptr.astype(np.int64),
+        "origin": arrays["origin"],
+        "flip": arrays["flip"],
+        "meta": arrays["meta"],
     }
 
 
-#: Arrays of :func:`~trajpred.data.preprocess.preprocess_recording` with a node-slot axis (axis 1).
-NODE_ARRAYS = ("feat", "present", "static", "node_valid")
+#: Packed arrays with one row per node (the rest have one row per sample, besides ``node_ptr``).
+PACKED_NODE_ARRAYS = ("x", "obs_mask", "y", "fut_mask", "static")
 
 
-def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Concatenate recordings' arrays, padding node slots to the widest (scene windows differ)."""
-    width = max(p["node_valid"].shape[1] for p in parts)
-
-    def padded(key: str, a: np.ndarray) -> np.ndarray:
-        if key not in NODE_ARRAYS or a.shape[1] == width:
-            return a
-        pad = [(0, 0)] * a.ndim
-        pad[1] = (0, width - a.shape[1])
-        return np.pad(a, pad)  # zeros: empty slots, node_valid False
-
-    return {k: np.concatenate([padded(k, p[k]) for p in parts]) for k in parts[0]}
+def concat_packed(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Packed arrays of several recordings as one, samples in order (``node_ptr`` shifted)."""
+    starts = np.cumsum([0] + [int(p["node_ptr"][-1]) for p in parts[:-1]])
+    ptr = np.concatenate([[0]] + [p["node_ptr"][1:] + s for p, s in zip(parts, starts)]).astype(np.int64)
+    return {k: ptr if k == "node_ptr" else np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def _select(arrays: dict[str, np.ndarray], idx: np.ndarray) -> dict[str, np.ndarray]:
-    return {k: v[idx] for k, v in arrays.items()}
+def slice_packed(packed: dict[str, np.ndarray], lo: int, hi: int) -> dict[str, torch.Tensor]:
+    """Samples ``lo:hi`` of packed arrays, as the tensors of one shard file."""
+    ptr = packed["node_ptr"]
+    n_lo, n_hi = int(ptr[lo]), int(ptr[hi])
+    out = {k: ptr[lo : hi + 1] - n_lo if k == "node_ptr" else v[n_lo:n_hi] if k in PACKED_NODE_ARRAYS else v[lo:hi]
+           for k, v in packed.items()}  # pack's key order: the shard files stay byte-identical
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in out.items()}
 
 
-def _process_one(args: tuple[Callable, str, int, Protocol]) -> dict[str, np.ndarray]:
+def _process_one(args: tuple[Callable, str, int, Protocol]) -> dict[str, dict[str, np.ndarray]]:
+    # Packing here, in the worker, keeps the serial part of a build to concatenation and saving.
     read, name, index, protocol = args
-    return preprocess_recording(read(name), protocol, index=index)
+    arrays = preprocess_recording(read(name), protocol, index=index)
+    return {split: pack({k: v[arrays["split"] == code] for k, v in arrays.items()}, protocol.obs_len)
+            for code, split in enumerate(SPLITS)}
 
 
 def read_manifest(out_dir: Path) -> dict | None:
@@ -226,7 +228,7 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
             parts = list(pool.map(_process_one, jobs))
     else:
         parts = [_process_one(job) for job in jobs]
-    arrays = _concat(parts)
+    packed = {split: concat_packed([p[split] for p in parts]) for split in SPLITS}
     tmp_stem, stale_stem = _temporary_stems(out_dir)
     # Named after this process, so a later build can tell a killed build's debris from one in progress.
     tmp = out_dir.parent / owned_name(tmp_stem)
@@ -236,13 +238,13 @@ def _build(*, read, recordings, raw_dir: Path, protocol: Protocol, out_dir: Path
         shards: dict[str, list[str]] = {}
         checksums: dict[str, str] = {}
         counts: dict[str, int] = {}
-        for code, split in enumerate(SPLITS):
-            idx = np.flatnonzero(arrays["split"] == code)
-            counts[split] = int(len(idx))
+        for split in SPLITS:
+            n = len(packed[split]["node_ptr"]) - 1
+            counts[split] = n
             shards[split] = []
-            for k, lo in enumerate(range(0, max(len(idx), 1), shard_size)):
+            for k, lo in enumerate(range(0, max(n, 1), shard_size)):
                 name = f"{split}_{k:03d}.pt"
-                torch.save(pack(_select(arrays, idx[lo : lo + shard_size]), protocol.obs_len), tmp / name)
+                torch.save(slice_packed(packed[split], lo, min(lo + shard_size, n)), tmp / name)
                 shards[split].append(name)
                 checksums[name] = file_digest(tmp / name)
         manifest = {
