@@ -18,6 +18,7 @@ decoder:
   stable: false
 system:
   point_weight: 0.0
+  warmup_loss: mse
 table: study
 row: s0_paper
 label: H8 as in the paper

@@ -18,6 +18,7 @@ decoder:
   stable: true
 system:
   point_weight: 1.0
+  warmup_loss: mse
 table: study
 row: s3_point_loss
 label: + NLL and point loss

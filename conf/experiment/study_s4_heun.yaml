@@ -18,6 +18,7 @@ decoder:
   stable: true
 system:
   point_weight: 1.0
+  warmup_loss: mse
 table: study
 row: s4_heun
 label: + Heun integrator

@@ -1,0 +1,25 @@
+# @package _global_
+# Model study, step 5 (f): ADE itself as the point loss (mean Euclidean error, whose minimiser is the
+# spatial median, not MSE's mean), in the warm-up and beside the NLL after it; on top of step 2c.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+encoder:
+  relative: true
+  zero_head: false
+dynamics:
+  structure: kinematic
+  integrator: euler
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  warmup_loss: l2
+table: study
+row: s5_ade_loss
+label: + ADE as the point loss (warm-up, and beside the NLL)
