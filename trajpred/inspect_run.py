@@ -32,7 +32,7 @@ from trajpred import REPO_ROOT
 import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
 from trajpred.atomic import write_atomic  # noqa: F401  (re-exported for export/plot)
 from trajpred.errors import TrajpredError
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
 

@@ -79,7 +79,7 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
         score = checkpoint.best_model_score
         best_val = None if score is None or not torch.isfinite(score) else float(score)
     else:
-        model.fit(datamodule.train_dataloader())
+        model.fit_offline(datamodule.train_dataloader())
         (run_dir / "checkpoints").mkdir(exist_ok=True)
         torch.save(model.state_dict(), run_dir / "checkpoints" / "model.pt")
         trainer.test(system, datamodule=datamodule)

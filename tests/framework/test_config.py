@@ -11,6 +11,7 @@ from hydra.utils import instantiate
 from omegaconf import open_dict
 
 import trajpred.config  # noqa: F401
+from trajpred.contract import Prediction, TrajectoryModel
 from trajpred.data.sample import make_sample
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -69,6 +70,7 @@ def test_model_options_instantiate_and_predict(option, tmp_path):
     model = instantiate(cfg.model)
     batch = tiny_batch(15, 25)
     pred = model(batch)
+    assert isinstance(model, TrajectoryModel) and isinstance(pred, Prediction)
     assert pred.mean.shape == (5, 25, 2)
     assert torch.isfinite(pred.mean).all()
 

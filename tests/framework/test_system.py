@@ -17,7 +17,7 @@ from support.synthetic import write_round_recording
 from trajpred.data.sample import make_sample
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.lit.system import PredictionSystem
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 REPO = Path(__file__).resolve().parents[2]
 

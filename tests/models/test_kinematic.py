@@ -33,7 +33,7 @@ def test_noise_model_is_the_per_step_error_covariance(scene_batch):
     batches = [scene_batch(4, seed=s, pred_len=5, accel=1.5) for s in range(3)]
     batches[0].fut_mask[0, 3:] = False  # masked steps do not count
     cv = ConstantVelocity(pred_len=5, dt=0.2, min_variance=0.0)
-    cv.fit(batches)
+    cv.fit_offline(batches)
     errs = [[] for _ in range(5)]
     for b in batches:
         e = (b.y[..., :2] - cv.extrapolate(b.x)).double().numpy()
@@ -52,4 +52,4 @@ def test_noise_fit_without_ground_truth_is_an_error(scene_batch):
     b = scene_batch(2, pred_len=4)
     b.fut_mask[:, -1] = False
     with pytest.raises(ValueError, match="no valid ground truth"):
-        ConstantVelocity(pred_len=4, dt=0.2).fit([b])
+        ConstantVelocity(pred_len=4, dt=0.2).fit_offline([b])

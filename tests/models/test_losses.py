@@ -2,7 +2,7 @@ import torch
 
 from trajpred.metrics.functional import gaussian_nll_2d
 from trajpred.models.losses import masked_displacement, masked_gaussian_nll, masked_huber, masked_mse
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
 def _pred(a=3, t=4, seed=0):

@@ -12,7 +12,7 @@ from trajpred.models.losses import (
     masked_wta,
     prediction_loss,
 )
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
 def _modes(a=3, k=4, t=5, seed=0):

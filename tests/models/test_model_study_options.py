@@ -14,7 +14,7 @@ from trajpred.models.control_decoder import GraphControlDecoder, NoGraphControlD
 from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
 from trajpred.models.encoders import MixedMambaEncoder, SingleMambaEncoder
 from trajpred.models.losses import masked_gaussian_nll, masked_mse, prediction_loss
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 from trajpred.models.proposed import ProposedModel
 
 ENCODERS = {"single": SingleMambaEncoder, "mixed": MixedMambaEncoder}

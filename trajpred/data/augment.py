@@ -14,7 +14,7 @@ import torch
 from torch_geometric.data import Data
 from torch_geometric.transforms import BaseTransform
 
-from trajpred.data.sample import FUTURE_FEATURES, NODE_FEATURES
+from trajpred.contract import FUTURE_FEATURES, NODE_FEATURES
 from trajpred.errors import ConfigError
 
 #: Sources whose sample frame has no fixed direction: no lanes in the context

@@ -43,23 +43,8 @@ import torch
 from torch import Tensor
 from torch_geometric.data import Data
 
-from trajpred.errors import DataError
-
-#: Names of the node features in ``Data.x``, in order.
-NODE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay", "heading", "ctx0", "ctx1")
-#: Names of the future channels in ``Data.y``, in order.
-FUTURE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay")
 
 
-
-def check_current_state(obs_mask: Tensor) -> None:
-    """Raise :class:`DataError` unless every node is present at the last observed step.
-
-    Models start their roll-outs from ``x[:, -1]``, which the contract
-    guarantees to be a real state for every node.
-    """
-    if not bool(obs_mask[:, -1].all()):
-        raise DataError("sample contract: every node must be present at the last observed step (obs_mask[:, -1])")
 
 def presence_edges(pos: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """All ordered pairs of agents present at the same step, with distances.

@@ -10,7 +10,7 @@ from torch import Tensor, nn
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.metrics import NLL_METRICS, paper_metrics
 from trajpred.models.losses import masked_displacement, masked_huber, masked_mse, prediction_loss
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber, "l2": masked_displacement}
 

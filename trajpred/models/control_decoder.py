@@ -24,6 +24,7 @@ and velocity and the distance weight ``exp(-(d/bw)^2)``.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 import torch
 import torch.nn.functional as F
@@ -41,7 +42,7 @@ def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(d_in, hidden), nn.SiLU(), nn.Linear(hidden, d_out))
 
 
-class _ControlDecoder(nn.Module):
+class _ControlDecoder(nn.Module, ABC):
     """A3, B3, process noise and state scaling shared by both decoders."""
 
     def __init__(
@@ -92,9 +93,10 @@ class _ControlDecoder(nn.Module):
         eye = torch.eye(STATE_DIM, dtype=u.dtype, device=u.device)
         return L @ L.transpose(-1, -2) + self.q_floor * eye
 
+    @abstractmethod
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None) -> Tensor:  # pragma: no cover - abstract
-        raise NotImplementedError
+          blocks: DenseBlocks | None = None) -> Tensor:
+        """The control-evolution input ``g(s_t, u_t)`` [A, g_dim] of eq. 14."""
 
     def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor,
                 blocks: DenseBlocks | None = None) -> Tensor:

@@ -16,6 +16,7 @@ velocity, the classic strong baseline.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 import torch
 import torch.nn.functional as F
@@ -25,6 +26,18 @@ from torch.func import jacrev, vmap
 from trajpred.errors import ConfigError
 
 STATE_DIM = 4
+
+
+class Dynamics(nn.Module, ABC):
+    """The dynamics contract the proposed model rolls out: one step and its state Jacobian."""
+
+    @abstractmethod
+    def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+        """``s_{t+1}`` [A, 4] and ``F = d s_{t+1} / d s_t`` [A, 4, 4] (the EKF's), from ``s`` [A, 4], ``u`` [A, d_u]."""
+
+    @abstractmethod
+    def matrices(self) -> dict[str, Tensor]:
+        """The learned constant matrices, by their names in the paper (interpretability export)."""
 
 
 #: Explicit one-step integrators of ds/dt = f(s, u), u held over the step.
@@ -72,7 +85,7 @@ def _control_matrix_init(rows: int, control_dim: int, b_init_scale: float) -> Te
     return b
 
 
-class LinearSSMDynamics(nn.Module):
+class LinearSSMDynamics(Dynamics):
     r"""Linear state-space dynamics, Euler-discretised (paper eq. 3).
 
     .. math::
@@ -153,7 +166,7 @@ class LinearSSMDynamics(nn.Module):
         return {"A": self.system_matrix(), "B": self.B}
 
 
-class KoopmanDynamics(nn.Module):
+class KoopmanDynamics(Dynamics):
     r"""Deep Koopman dynamics with control, Euler-discretised (paper eq. 6-7).
 
     .. math::

@@ -7,6 +7,7 @@ the last observed step (where every agent is present) to ``u_0``.
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 from torch import Tensor, nn
@@ -15,7 +16,7 @@ from trajpred.models.graph_encoder import GraphEncoder
 from trajpred.models.mamba import MambaStack
 
 
-class _GraphMambaEncoder(nn.Module):
+class _GraphMambaEncoder(nn.Module, ABC):
     """Shared parts: graph encoder, output head, forward over the batch fields."""
 
     def __init__(
@@ -51,8 +52,9 @@ class _GraphMambaEncoder(nn.Module):
             nn.init.zeros_(self.head.bias)
         self.out_features = out_features
 
-    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:
+        """The sequence model over each agent's graph features. Shapes: h [A, T, hidden]; mask [A, T]; returns [A, T, hidden]."""
 
     def forward(
         self,

@@ -1,7 +1,7 @@
 """Masked training losses on predicted positions (DESIGN §3.6).
 
 :func:`prediction_loss` picks the objective from the form of a
-:class:`~trajpred.models.prediction.Prediction` (point, Gaussian, mixture, or
+:class:`~trajpred.contract.Prediction` (point, Gaussian, mixture, or
 the model's own); the others are its parts.
 
 Each loss averages over the valid (agent, step) points only. Invalid points
@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from trajpred.metrics.functional import gaussian_nll_2d
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
 def _mean_valid(values: Tensor) -> Tensor:

@@ -12,13 +12,13 @@ from collections.abc import Callable
 import torch
 from torch import Tensor, nn
 
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
-class ProposedModel(nn.Module):
+class ProposedModel(TrajectoryModel):
     r"""Graph-Mamba control encoder, control-evolution decoder, SSM/Koopman dynamics, EKF.
 
     Rollout for ``k = 0 .. pred_len-1``, from the last observed state

@@ -11,7 +11,7 @@ from trajpred.errors import ConfigError
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.kinematic import constant_velocity
 from trajpred.models.baselines.social_grid import social_grid_pool
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction, TrajectoryModel
 
 #: Indices of x, y, vx, vy and heading in the contract's node features.
 _POS, _VEL, _ACC, _HEADING, _CONTEXT = slice(0, 2), slice(2, 4), slice(4, 6), 6, slice(7, 9)
@@ -47,7 +47,7 @@ def lstm_constant_input(cell: nn.LSTMCell, inputs: Tensor, steps: int) -> Tensor
     return torch.stack(out, dim=1)
 
 
-class CSLSTM(nn.Module):
+class CSLSTM(TrajectoryModel):
     r"""Convolutional social pooling LSTM, uni-modal (no manoeuvre classes).
 
     From *Convolutional Social Pooling for Vehicle Trajectory Prediction*

@@ -11,10 +11,10 @@ from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.cslstm import lstm_constant_input
 from trajpred.models.baselines.kinematic import constant_velocity
 from trajpred.models.graph_encoder import DEFAULT_FEATURE_SCALE, NodeFeatureScaler
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction, TrajectoryModel
 
 
-class GNNRNN(nn.Module):
+class GNNRNN(TrajectoryModel):
     r"""Two-channel encoder-decoder: per-agent GRU + graph attention, LSTM decoder; a point predictor.
 
     From *Graph and Recurrent Neural Network-based Vehicle Trajectory

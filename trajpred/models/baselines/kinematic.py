@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction, TrajectoryModel
 
 
 def constant_velocity(x: Tensor, *, pred_len: int, dt: float) -> Tensor:
@@ -29,7 +29,7 @@ def constant_velocity(x: Tensor, *, pred_len: int, dt: float) -> Tensor:
     return last[:, None, 0:2] + last[:, None, 2:4] * t
 
 
-class KinematicBaseline(nn.Module):
+class KinematicBaseline(TrajectoryModel):
     """Polynomial extrapolation of the last observed state.
 
     Args:
@@ -64,7 +64,7 @@ class KinematicBaseline(nn.Module):
         return Prediction(mean=mean, cov=cov)
 
     @torch.no_grad()
-    def fit(self, batches: Iterable) -> None:
+    def fit_offline(self, batches: Iterable) -> None:
         """Set ``noise_cov[k]`` to the mean of e e^T over valid step-k errors e."""
         outer = torch.zeros(self.pred_len, 2, 2, dtype=torch.float64)
         count = torch.zeros(self.pred_len, dtype=torch.float64)

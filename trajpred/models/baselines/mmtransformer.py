@@ -12,11 +12,11 @@ import torch
 from torch import Tensor, nn
 from torch_geometric.utils import to_dense_batch
 
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.graph_encoder import NodeFeatureScaler
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 #: Divisor of the sample-frame position fed to the position embedding (m): the
 #: scale of :data:`trajpred.models.graph_encoder.DEFAULT_FEATURE_SCALE`.
@@ -42,7 +42,7 @@ def _sinusoid(length: int, d_model: int) -> Tensor:
     return pe
 
 
-class MMTransformer(nn.Module):
+class MMTransformer(TrajectoryModel):
     r"""Stacked transformers with K learned trajectory proposals (mmTransformer).
 
     Pipeline (per agent ``i`` of a sample; every node of the batch is predicted):

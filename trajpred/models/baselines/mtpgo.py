@@ -8,16 +8,16 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.mtpgo_cells import GRUGNNCell, SecondOrderNeuralODE
 from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
 from trajpred.models.graph_encoder import NodeFeatureScaler
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 
-class MTPGO(nn.Module):
+class MTPGO(TrajectoryModel):
     r"""MTP-GO (Westny, Oskarsson, Olofsson, Frisk, "MTP-GO: Graph-Based
     Probabilistic Multi-Agent Trajectory Prediction with Neural ODEs", IEEE
     T-IV 2023; reference code github.com/westny/mtp-go).

@@ -9,17 +9,17 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.graph_encoder import NodeFeatureScaler, relative_history
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 #: Velocity unit (m/s) of the decoder's input and output: highway speeds
 #: (~30 m/s) map to ~3, deviations from the last velocity to O(1).
 VELOCITY_SCALE: float = 10.0
 
 
-class Seq2Seq(nn.Module):
+class Seq2Seq(TrajectoryModel):
     r"""LSTM encoder-decoder over each agent's own history, point predictor.
 
     The Seq2Seq baseline of MTP-GO (Westny et al., "MTP-GO: Graph-Based

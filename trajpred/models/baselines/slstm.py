@@ -7,13 +7,13 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.seq2seq import VELOCITY_SCALE, relative_history
 from trajpred.models.baselines.social_grid import social_grid_project
 from trajpred.models.graph_encoder import NodeFeatureScaler
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 #: Unit (m) of the relative positions fed to the motion embedding: 25 future
 #: steps at highway speed (~150 m) stay O(1).
@@ -22,7 +22,7 @@ POSITION_SCALE: float = 50.0
 SIGMA_SCALE: float = 0.5
 
 
-class SocialLSTM(nn.Module):
+class SocialLSTM(TrajectoryModel):
     r"""Social LSTM: per-agent LSTMs sharing hidden states through a social pooling grid.
 
     Alahi et al., "Social LSTM: Human Trajectory Prediction in Crowded Spaces",

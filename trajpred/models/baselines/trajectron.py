@@ -7,7 +7,7 @@ import torch
 from torch import Tensor, nn
 
 from trajpred.data.recording import AGENT_CLASSES
-from trajpred.data.sample import check_current_state
+from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.metrics.functional import gaussian_nll_2d
 from trajpred.models.arguments import require_positive_int, require_positive, require_non_negative
@@ -23,13 +23,13 @@ from trajpred.models.baselines.trajectron_parts import (
 )
 from trajpred.models.ekf import ekf_predict, initial_covariance
 from trajpred.models.graph_encoder import NodeFeatureScaler
-from trajpred.models.prediction import Prediction
+from trajpred.contract import Prediction
 
 #: Edge types: the neighbour's dynamics group (0 = unicycle, 1 = single integrator).
 NUM_EDGE_TYPES = 2
 
 
-class Trajectron(nn.Module):
+class Trajectron(TrajectoryModel):
     r"""Trajectron++: graph-structured CVAE with a discrete latent and dynamics-integrated GMM output.
 
     From "Trajectron++: Dynamically-Feasible Trajectory Forecasting With

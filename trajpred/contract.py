@@ -1,10 +1,35 @@
-"""The prediction contract every model returns."""
+"""The contract that flows data -> model -> metrics: sample fields, ``Prediction``, ``TrajectoryModel``.
+
+A batch of the sample contract (:mod:`trajpred.data.sample` documents every
+field) goes into a :class:`TrajectoryModel`; its :class:`Prediction` is what
+the loss and the metrics read. Nothing downstream of a model takes a
+prediction apart.
+"""
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
+
+from trajpred.errors import DataError
+
+#: Names of the node features in ``Data.x``, in order.
+NODE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay", "heading", "ctx0", "ctx1")
+#: Names of the future channels in ``Data.y``, in order.
+FUTURE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay")
+
+
+def check_current_state(obs_mask: Tensor) -> None:
+    """Raise :class:`DataError` unless every node is present at the last observed step.
+
+    Models start their roll-outs from ``x[:, -1]``, which the contract
+    guarantees to be a real state for every node.
+    """
+    if not bool(obs_mask[:, -1].all()):
+        raise DataError("sample contract: every node must be present at the last observed step (obs_mask[:, -1])")
 
 
 @dataclass
@@ -67,3 +92,19 @@ class Prediction:
             loss=loss,
             extras=extras,
         )
+
+
+class TrajectoryModel(nn.Module, ABC):
+    """What every model of the house is: a batch of the sample contract in, a :class:`Prediction` out.
+
+    ``forward`` must not read the ground-truth future (``y``, ``fut_mask``).
+    A model with no trainable parameters (CV, CA) may fit what it needs from
+    the training split in :meth:`fit_offline` instead of being trained.
+    """
+
+    @abstractmethod
+    def forward(self, batch) -> Prediction:
+        """Predict every node of a PyG ``Batch``/``Data`` of the sample contract."""
+
+    def fit_offline(self, batches: Iterable) -> None:
+        """Fit a model without trainable parameters on the training batches (default: nothing to fit)."""
