@@ -1,8 +1,7 @@
-_target_: lightning.pytorch.Trainer
+# The CPU trainer on one GPU, with the paper's epoch budget.
+defaults:
+  - cpu
+  - _self_
 accelerator: gpu
-devices: 1
 max_epochs: 200
-gradient_clip_val: 5.0
 log_every_n_steps: 50
-enable_model_summary: false
-enable_progress_bar: true
