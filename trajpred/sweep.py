@@ -23,7 +23,8 @@ from trajpred.ownership import exclusive
 from trajpred.report import ethucy
 from trajpred.report.__main__ import main as report_main
 from trajpred.report.collect import status_of_runs
-from trajpred.report.paper import TABLE1_ROWS, TABLE2_ROWS
+from trajpred.registry import rows as registry_rows
+from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.tables import TABLES
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
@@ -31,17 +32,11 @@ SWEEP_LOCK = ".sweep.lock"
 
 
 def experiments(table: str) -> dict[str, str]:
-    """Registry row -> experiment config name, for the rows that have a config."""
-    conf = REPO_ROOT / "conf" / "experiment"
-    if table == "table2":
-        rows = {row: row for row in TABLE2_ROWS}
-    elif table == "ethucy":
-        return experiments("table1")
-    elif table == "study":
-        return {p.stem.removeprefix("study_"): p.stem for p in sorted(conf.glob("study_*.yaml"))}
-    else:
-        rows = {row: f"t1_{row}" for row in TABLE1_ROWS}
-    return {row: exp for row, exp in rows.items() if (conf / f"{exp}.yaml").exists()}
+    """Registry row -> experiment config name (``ethucy`` runs Table 1's rows), Table 1 in the paper's order."""
+    table = "table1" if table == "ethucy" else table
+    found = registry_rows(table)
+    order = TABLE1_ROWS if table == "table1" else found
+    return {row: found[row].experiment for row in order if row in found}
 
 
 def data_grid(datasets: list[str], scenes: list[str]) -> list[str]:

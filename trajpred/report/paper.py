@@ -16,34 +16,9 @@ from __future__ import annotations
 from typing import Mapping, Optional
 
 from trajpred.metric_names import METRICS
+from trajpred.registry import rows as registry_rows
 
 Row = tuple[Optional[float], ...]  # one value per METRICS entry
-
-#: Table 1 rows: run ``row`` key -> display name, in the paper's order.
-TABLE1_ROWS: dict[str, str] = {
-    "ca": "CA",
-    "cv": "CV",
-    "seq2seq": "Seq2Seq",
-    "slstm": "S-LSTM",
-    "cslstm": "CS-LSTM",
-    "gnnrnn": "GNN-RNN",
-    "mmtransformer": "mmTransformer",
-    "trajectron": "Trajectron++",
-    "mtpgo": "MTP-GO",
-    "proposed": "Proposed algorithm",
-}
-
-#: Table 2 rows (the ablation registry, DESIGN §1): row -> config choices.
-TABLE2_ROWS: dict[str, dict[str, str]] = {
-    "H1": {"encoder": "mixed", "decoder": "nograph", "dynamics": "ssm"},
-    "H2": {"encoder": "single", "decoder": "graph", "dynamics": "ssm"},
-    "H3": {"encoder": "mixed", "decoder": "nograph", "dynamics": "koopman"},
-    "H4": {"encoder": "single", "decoder": "graph", "dynamics": "koopman"},
-    "H5": {"encoder": "single", "decoder": "nograph", "dynamics": "ssm"},
-    "H6": {"encoder": "mixed", "decoder": "graph", "dynamics": "koopman"},
-    "H7": {"encoder": "single", "decoder": "nograph", "dynamics": "koopman"},
-    "H8": {"encoder": "mixed", "decoder": "graph", "dynamics": "ssm"},
-}
 
 #: Table 2 switch columns: (column heading, choice field, value that means ✓).
 TABLE2_SWITCHES: tuple[tuple[str, str, str], ...] = (
@@ -106,6 +81,28 @@ PAPER_TABLE2: dict[str, dict[str, Row]] = {
     },
 }
 del _
+
+#: The check marks the paper prints in Table 2's switch columns (Mixed Mamba, Graph considered, Linear Koopman).
+PAPER_TABLE2_SWITCHES: dict[str, tuple[bool, bool, bool]] = {
+    "H1": (True, False, True),
+    "H2": (False, True, True),
+    "H3": (True, False, False),
+    "H4": (False, True, False),
+    "H5": (False, False, True),
+    "H6": (True, True, False),
+    "H7": (False, False, False),
+    "H8": (True, True, True),
+}
+
+#: Table 1 rows: row key -> display label, from the registry (conf/experiment/t1_*.yaml), in the paper's order.
+TABLE1_ROWS: dict[str, str] = {
+    key: registry_rows("table1")[key].label for key in PAPER_TABLE1["highD"] if key in registry_rows("table1")
+}
+#: Table 2 rows: row key -> the encoder/decoder/dynamics choices of its experiment file (conf/experiment/H*.yaml).
+TABLE2_ROWS: dict[str, dict[str, str]] = {
+    key: {group: row.choices[group] for group in ("encoder", "decoder", "dynamics")}
+    for key, row in registry_rows("table2").items()
+}
 
 #: Our dataset key -> the paper's dataset with the same recordings.
 PAPER_DATASETS: dict[str, str] = {"highd": "highD", "round": "rounD"}

@@ -1,0 +1,46 @@
+"""The registry: table rows come from conf/experiment/*.yaml and agree with the paper's printed switches."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from trajpred.registry import EXPERIMENT_DIR, rows
+from trajpred.report.paper import PAPER_TABLE1, PAPER_TABLE2_SWITCHES, TABLE1_ROWS, TABLE2_ROWS, TABLE2_SWITCHES
+
+
+def composed_choices(experiment: str, tmp_path: Path) -> dict[str, str]:
+    with initialize_config_dir(config_dir=str(EXPERIMENT_DIR.parent), version_base="1.3"):
+        cfg = compose("train", overrides=[f"experiment={experiment}", f"hydra.runtime.output_dir={tmp_path}"],
+                      return_hydra_config=True)
+    return dict(cfg.hydra.runtime.choices)
+
+
+@pytest.mark.parametrize("key", sorted(PAPER_TABLE2_SWITCHES))
+def test_table2_switches_composed_from_each_experiment_equal_the_papers_marks(key: str, tmp_path: Path) -> None:
+    choices = composed_choices(rows("table2")[key].experiment, tmp_path)
+    assert tuple(choices[group] == on for _, group, on in TABLE2_SWITCHES) == PAPER_TABLE2_SWITCHES[key]
+    assert {g: choices[g] for g in ("encoder", "decoder", "dynamics")} == TABLE2_ROWS[key]
+
+
+def test_table1_rows_are_the_experiment_files_in_the_papers_order() -> None:
+    assert list(TABLE1_ROWS) == list(PAPER_TABLE1["highD"])
+    assert TABLE1_ROWS["proposed"] == "Proposed algorithm" and TABLE1_ROWS["cslstm"] == "CS-LSTM"
+    assert {r.experiment for r in rows("table1").values()} == {f"t1_{k}" for k in TABLE1_ROWS}
+
+
+def test_a_new_experiment_file_is_a_new_row(tmp_path: Path, monkeypatch) -> None:
+    import trajpred.registry as registry
+
+    (tmp_path / "mine.yaml").write_text("# @package _global_\ndefaults:\n  - override /model: cv\n"
+                                        "table: table1\nrow: mine\nlabel: My row\n")
+    (tmp_path / "other.yaml").write_text("table: study\nrow: s9\nlabel: x\n")
+    monkeypatch.setattr(registry, "EXPERIMENT_DIR", tmp_path)
+    registry.rows.cache_clear()
+    try:
+        found = registry.rows("table1")
+        assert list(found) == ["mine"]
+        assert found["mine"].label == "My row" and found["mine"].choices == {"model": "cv"}
+    finally:
+        registry.rows.cache_clear()
