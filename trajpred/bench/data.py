@@ -82,8 +82,11 @@ COMPARED_KEYS = ("feat", "present", "static", "node_valid", "origin", "flip")
 
 
 def data_config(name: str) -> dict:
-    """``conf/data/<name>.yaml`` as a plain dict (interpolations left unresolved)."""
-    return OmegaConf.to_container(OmegaConf.load(CONF / "data" / f"{name}.yaml"), resolve=False)
+    """The composed ``data=<name>`` config as a plain dict (a file may inherit another; interpolations unresolved)."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return OmegaConf.to_container(compose("train", overrides=[f"data={name}"]).data, resolve=False)
 
 
 def protocol_of(cfg: dict) -> Protocol:
