@@ -67,6 +67,18 @@ class Prediction:
     loss: Tensor | None = None
     extras: dict[str, Tensor] | None = None
 
+    @property
+    def mixture(self) -> tuple[Tensor, Tensor, Tensor] | None:
+        """``(mode_mean, mode_cov, mode_prob)`` of a multi-modal Gaussian prediction, else None."""
+        if self.mode_mean is None or self.mode_cov is None or self.mode_prob is None:
+            return None
+        return self.mode_mean, self.mode_cov, self.mode_prob
+
+    def detach(self) -> Prediction:
+        """The scored fields, detached from the graph (what metrics keep); no loss, no extras."""
+        fields = ("mean", "cov", "mode_mean", "mode_cov", "mode_prob", "samples")
+        return Prediction(**{f: None if getattr(self, f) is None else getattr(self, f).detach() for f in fields})
+
     @classmethod
     def from_modes(
         cls,

@@ -106,7 +106,7 @@ def test_resume_from_checkpoint(tmp_path):
 
 
 def test_samples_are_scored_by_their_kernel_density_not_by_cov():
-    from trajpred.metrics.functional import kde_nll_2d
+    from trajpred.distributions import kde_nll_2d
 
     system = PredictionSystem(model=Sampler(), scored="target")
     trainer().test(system, dataloaders=DataLoader(samples(), batch_size=2), verbose=False)
@@ -136,7 +136,7 @@ class TwoModes(nn.Module):
 
 
 def test_a_mixture_is_scored_by_its_density_and_its_most_probable_mode():
-    from trajpred.metrics.functional import mixture_nll_2d
+    from trajpred.distributions import mixture_nll_2d
 
     system = PredictionSystem(model=TwoModes(), scored="target")
     trainer().test(system, dataloaders=DataLoader(samples(), batch_size=2), verbose=False)

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from trajpred.metrics import ANLL, FNLL
-from trajpred.metrics.functional import KDE_MIN_BANDWIDTH, anll, fnll, kde_nll_2d
+from trajpred.distributions import KDE_MIN_BANDWIDTH, kde_nll_2d
+from trajpred.metrics.functional import anll, fnll
 
 
 def _np_kde_nll(samples, x):

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from trajpred.metrics import ANLL
-from trajpred.metrics.functional import anll, fnll, mixture_nll_2d
+from trajpred.distributions import mixture_nll_2d
+from trajpred.metrics.functional import anll, fnll
 
 
 def _mixture(a=3, k=2, t=4, seed=0):

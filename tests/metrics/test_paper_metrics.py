@@ -435,3 +435,25 @@ def test_distributed_reduction(split):
         assert type(r0).compute(r0).item() == pytest.approx(expected, abs=1e-12), key
         r0.unsync()  # back to the local state
         assert r0.compute().item() == pytest.approx(r0_local, abs=1e-12, nan_ok=True), key
+
+
+def test_metrics_take_the_prediction_and_read_what_they_need() -> None:
+    from trajpred.contract import Prediction
+
+    g = torch.Generator().manual_seed(5)
+    mean, target = torch.randn(4, 3, 2, generator=g), torch.randn(4, 3, 2, generator=g)
+    L = torch.randn(4, 3, 2, 2, generator=g).tril() + 2 * torch.eye(2)
+    cov = L @ L.mT
+    mask = torch.tensor([[1, 1, 1], [1, 0, 0], [0, 0, 0], [1, 1, 0]], dtype=torch.bool)
+    by_parts, by_pred, point = paper_metrics(), paper_metrics(), paper_metrics()
+    by_parts.update(mean, target, mask, cov=cov)
+    by_pred.update(Prediction(mean=mean, cov=cov), target, mask)
+    point.update(Prediction(mean=mean), target, mask)  # a point predictor: no density
+    parts, pred, pt = by_parts.compute(), by_pred.compute(), point.compute()
+    ref = reference(mean, target, mask, cov)
+    for key in ALL_KEYS:
+        assert float(pred[key]) == float(parts[key]) == pytest.approx(ref[key], abs=1e-9)
+    assert all(float(pt[k]) == float(parts[k]) for k in POINT_METRICS)
+    assert all(math.isnan(float(pt[k])) for k in NLL_METRICS)
+    with pytest.raises(ValueError):  # given as a tensor, a missing covariance is still an error
+        ANLL().update(mean, target, mask)

@@ -1,6 +1,6 @@
 import torch
 
-from trajpred.metrics.functional import gaussian_nll_2d
+from trajpred.distributions import gaussian_nll_2d
 from trajpred.models.losses import masked_displacement, masked_gaussian_nll, masked_huber, masked_mse
 from trajpred.contract import Prediction
 

@@ -71,7 +71,6 @@ class PredictionSystem(L.LightningModule):
         self.warmup_epochs, self.scored = warmup_epochs, scored
         self.warmup_loss = WARMUP_LOSSES[warmup_loss]
         self.metrics = nn.ModuleDict({s: paper_metrics(miss_threshold) for s in ("val", "test")})
-        self._has_density: dict[str, bool] = {}
         self.test_results: dict[str, float | None] = {}
 
     @property
@@ -102,18 +101,7 @@ class PredictionSystem(L.LightningModule):
             mask = batch.fut_mask
             if self.scored == "target":
                 mask = mask & batch.target_mask[:, None]
-            density = pred.cov is not None or pred.samples is not None
-            self._has_density[stage] = density
-            cov = None if pred.cov is None else pred.cov.detach()
-            samples = None if pred.samples is None else pred.samples.detach()
-            mixture = None
-            if pred.mode_cov is not None:
-                mixture = tuple(v.detach() for v in (pred.mode_mean, pred.mode_cov, pred.mode_prob))
-            for name, metric in self.metrics[stage].items():
-                if name not in NLL_METRICS:
-                    metric.update(pred.mean.detach(), batch.y[..., :2], mask)
-                elif density:
-                    metric.update(pred.mean.detach(), batch.y[..., :2], mask, cov=cov, samples=samples, mixture=mixture)
+            self.metrics[stage].update(pred.detach(), batch.y[..., :2], mask)  # each metric reads what it needs
         return loss
 
     def training_step(self, batch, batch_idx: int) -> Tensor:
@@ -128,12 +116,11 @@ class PredictionSystem(L.LightningModule):
     def _epoch_end(self, stage: str) -> dict[str, float | None]:
         results: dict[str, float | None] = {}
         for name, metric in self.metrics[stage].items():
-            if name in NLL_METRICS and not self._has_density.get(stage, False):
-                results[name] = None
-                continue
             value = float(metric.compute())
-            results[name] = None if math.isnan(value) else value
             metric.reset()
+            results[name] = None if math.isnan(value) else value
+            if results[name] is None and name in NLL_METRICS:
+                continue  # a point predictor: no density was ever scored (NaN on every rank)
             self.log(f"{stage}/{name}", value, prog_bar=name in ("ADE", "FDE"), sync_dist=True)  # equal on all ranks
         return results
 

@@ -2,15 +2,17 @@
 
 Point metrics (positions only): :class:`ADE`, :class:`FDE`, :class:`MissRate`,
 :class:`APDE`. Probabilistic metrics (need ``cov``): :class:`ANLL`, :class:`FNLL`.
-Every metric's ``update(pred, target, mask, cov=None)`` takes ``pred``/``target``
-[A, T, 2], ``mask`` [A, T] bool and ``cov`` [A, T, 2, 2]; ``compute()`` returns a
-float64 scalar, NaN when nothing was scored. The functional forms live in
-:mod:`trajpred.metrics.functional`.
+Every metric's ``update(pred, target, mask)`` takes a model's
+:class:`~trajpred.contract.Prediction` (or its mean [A, T, 2] with
+``cov``/``samples``/``mixture`` keywords), ``target`` [A, T, 2] and ``mask``
+[A, T] bool, and reads what it needs; ``compute()`` returns a float64 scalar,
+NaN when nothing was scored. The functional forms live in
+:mod:`trajpred.metrics.functional`, the densities in :mod:`trajpred.distributions`.
 
 Example::
 
     metrics = paper_metrics()              # MetricCollection, keys ADE FDE MR APDE ANLL FNLL
-    metrics.update(pred.mean, target, mask, cov=pred.cov)
+    metrics.update(pred, target, mask)     # pred: the model's Prediction
     metrics.compute()                      # {"ADE": tensor(...), ...}
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ from torchmetrics import MetricCollection
 
 from trajpred.metric_names import METRICS, NLL_METRICS, POINT_METRICS
 from trajpred.metrics.displacement import ADE, APDE, FDE, MissRate
-from trajpred.metrics.functional import gaussian_nll_2d, kde_nll_2d, mixture_nll_2d
+from trajpred.distributions import gaussian_nll_2d, kde_nll_2d, mixture_nll_2d
 from trajpred.metrics.nll import ANLL, FNLL
 
 

@@ -7,6 +7,7 @@ import torch
 from torch import Tensor
 from torchmetrics import Metric
 
+from trajpred.contract import Prediction
 from trajpred.metrics.functional import _mean_compute
 
 
@@ -23,6 +24,8 @@ class _AgentMeanMetric(Metric):
     _key: ClassVar[str]
     _sum_dtype: ClassVar[torch.dtype] = torch.float64
 
+    #: ANLL/FNLL: a prediction without a density is not scored by it (point predictors).
+    needs_density: ClassVar[bool] = False
     full_state_update: bool = False
     higher_is_better: bool = False
     plot_lower_bound: float | None = 0.0
@@ -44,9 +47,20 @@ class _AgentMeanMetric(Metric):
                samples: Tensor | None, mixture: tuple[Tensor, Tensor, Tensor] | None) -> tuple[Tensor, Tensor]:
         raise NotImplementedError
 
-    def update(self, pred: Tensor, target: Tensor, mask: Tensor, cov: Tensor | None = None,
+    def update(self, pred: Prediction | Tensor, target: Tensor, mask: Tensor, cov: Tensor | None = None,
                samples: Tensor | None = None, mixture: tuple[Tensor, Tensor, Tensor] | None = None) -> None:
-        """Accumulate one batch (see the class docstring for shapes)."""
+        """Accumulate one batch (see the class docstring for shapes).
+
+        ``pred`` is a model's :class:`~trajpred.contract.Prediction` (each metric
+        reads what it needs: the mean, and for ANLL/FNLL the samples, else the
+        mixture, else the covariance), or the predicted positions with the
+        density given as ``cov``/``samples``/``mixture``. A density metric given
+        a prediction without any density skips the batch (``compute`` stays NaN).
+        """
+        if isinstance(pred, Prediction):
+            pred, cov, samples, mixture = pred.mean, pred.cov, pred.samples, pred.mixture
+            if self.needs_density and cov is None and samples is None and mixture is None:
+                return
         total, count = self._batch(pred, target, mask, cov, samples, mixture)
         s, c = getattr(self, self._sum_name), getattr(self, self._count_name)
         # torchmetrics runs update under ``set_grad_enabled(self._enable_grad)``, so no detach here.

@@ -49,6 +49,7 @@ class ANLL(_AgentMeanMetric):
     """
 
     _key = "anll"
+    needs_density = True
     is_differentiable = True
     plot_lower_bound = None
 
@@ -94,6 +95,7 @@ class FNLL(_AgentMeanMetric):
     """
 
     _key = "fnll"
+    needs_density = True
     is_differentiable = True
     plot_lower_bound = None
 

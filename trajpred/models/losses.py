@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from trajpred.metrics.functional import gaussian_nll_2d
+from trajpred.distributions import gaussian_nll_2d
 from trajpred.contract import Prediction
 
 

@@ -9,7 +9,7 @@ from torch import Tensor, nn
 from trajpred.data.recording import AGENT_CLASSES
 from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
-from trajpred.metrics.functional import gaussian_nll_2d
+from trajpred.distributions import gaussian_nll_2d
 from trajpred.models.arguments import require_positive_int, require_positive, require_non_negative
 from trajpred.models.baselines.trajectron_parts import (
     STATE_DIM,
