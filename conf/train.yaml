@@ -22,6 +22,11 @@ ckpt_path: null
 cache_dir: ${oc.env:TRAJPRED_CACHE,data_cache}
 # Sweeps: a job whose run directory already holds an ok record returns at once.
 skip_if_done: false
+# The horizon every model is built for, from the data config (one place; model files read horizon.*).
+horizon:
+  pred_len: ${data.pred_len}
+  dt: ${tp.div:1.0,${data.sample_rate}}
+
 # Registry labels; set by experiment/*.yaml so reports never parse directory names.
 table: null
 row: null

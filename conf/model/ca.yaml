@@ -1,3 +1,3 @@
 _target_: trajpred.models.baselines.kinematic.ConstantAcceleration
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}

@@ -1,8 +1,8 @@
 # CS-LSTM (Deo & Trivedi, CVPRW 2018): LSTM encoder, convolutional social pooling on a
 # 13 x 3 grid (15 ft x one lane), LSTM decoder with a bivariate Gaussian per step.
 _target_: trajpred.models.baselines.cslstm.CSLSTM
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 input_embedding: 32
 encoder_hidden: 64
 decoder_hidden: 128

@@ -1,8 +1,8 @@
 # GNN-RNN (Mo, Xing & Lv, ITSC 2021): GRU dynamics encoder + two GAT layers over the agents
 # at the last observed step, two-layer LSTM decoder; a point predictor (no covariance).
 _target_: trajpred.models.baselines.gnnrnn.GNNRNN
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 input_embedding: 16
 encoder_hidden: 32
 dyn_embedding: 32

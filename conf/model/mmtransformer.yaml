@@ -2,8 +2,8 @@
 # transformers with K learned trajectory proposals; no map here (no lane transformer).
 # Sizes: the authors' released model (6 proposals; the paper's full model uses 36).
 _target_: trajpred.models.baselines.mmtransformer.MMTransformer
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 num_proposals: 6
 d_model: 128
 d_ff: 256

@@ -1,8 +1,8 @@
 # MTP-GO (Westny et al., T-IV 2023): GRU-GNN encoder/decoder, second-order
 # neural-ODE motion model (RK4) with EKF covariances, 8-mode Gaussian mixture.
 _target_: trajpred.models.baselines.mtpgo.MTPGO
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 hidden: 64
 n_modes: 8
 n_gnn_layers: 1

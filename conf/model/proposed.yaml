@@ -5,7 +5,7 @@ _target_: trajpred.models.proposed.ProposedModel
 encoder: ${encoder}
 decoder: ${decoder}
 dynamics: ${dynamics}
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 control_dim: 16
 relative_state: true  # dynamics on the state relative to the last observed position; false: the paper

@@ -1,6 +1,6 @@
 # Seq2Seq (Table 1): LSTM encoder-decoder over each agent's own history, no interaction, point predictor.
 _target_: trajpred.models.baselines.seq2seq.Seq2Seq
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 hidden: 64
 embedding: 64

@@ -1,7 +1,7 @@
 # S-LSTM (Table 1): Social LSTM (Alahi et al., CVPR 2016), 8x8 social pooling grid, bivariate Gaussian output.
 _target_: trajpred.models.baselines.slstm.SocialLSTM
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 embedding: 64
 hidden: 128
 grid_size: 8

@@ -3,8 +3,8 @@
 # integrated through unicycle (vehicles) / single-integrator (pedestrians) dynamics.
 # Sizes: the paper's nuScenes configuration.
 _target_: trajpred.models.baselines.trajectron.Trajectron
-pred_len: ${data.pred_len}
-dt: ${tp.div:1.0,${data.sample_rate}}
+pred_len: ${horizon.pred_len}
+dt: ${horizon.dt}
 history_hidden: 32
 edge_hidden: 32
 future_hidden: 32
