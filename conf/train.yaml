@@ -42,6 +42,7 @@ system:
   scored: all
   miss_threshold: 2.0
   point_weight: 0.0  # after warm-up: Gaussian NLL + point_weight x point loss
+  nll_trains_mean: true  # false: the NLL trains the covariance only, the point loss the mean
 
 hydra:
   run:

@@ -18,6 +18,7 @@ decoder:
   stable: false
 system:
   point_weight: 0.0
+  nll_trains_mean: true
   warmup_loss: mse
 table: study
 row: s0_paper

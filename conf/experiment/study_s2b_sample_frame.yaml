@@ -20,6 +20,7 @@ decoder:
   stable: true
 system:
   point_weight: 0.0
+  nll_trains_mean: true
   warmup_loss: mse
 table: study
 row: s2b_sample_frame

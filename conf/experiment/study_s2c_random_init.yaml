@@ -19,6 +19,7 @@ decoder:
   stable: true
 system:
   point_weight: 0.0
+  nll_trains_mean: true
   warmup_loss: mse
 table: study
 row: s2c_random_init

@@ -18,6 +18,7 @@ decoder:
   stable: true
 system:
   point_weight: 1.0
+  nll_trains_mean: true
   warmup_loss: mse
 table: study
 row: s3_point_loss

@@ -19,6 +19,7 @@ decoder:
   stable: true
 system:
   point_weight: 1.0
+  nll_trains_mean: true
   warmup_loss: l2
 table: study
 row: s5_ade_loss

@@ -65,3 +65,23 @@ def test_empty_mask_gives_zero_with_grad_and_invalid_points_do_not_leak():
     loss = masked_gaussian_nll(Prediction(mean=pred.mean, cov=cov), target, mask)
     loss.backward()
     assert torch.isfinite(loss) and torch.isfinite(cov.grad).all() and torch.isfinite(pred.mean.grad).all()
+
+
+def test_nll_that_does_not_train_the_mean():
+    from trajpred.models.losses import prediction_loss
+
+    grads = {}
+    for trains_mean in (True, False):
+        pred, target, mask = _pred(seed=4)
+        loss = prediction_loss(pred, target, mask, warmup=False, point_loss=masked_displacement, point_weight=0.5,
+                               nll_trains_mean=trains_mean)
+        loss.backward()
+        grads[trains_mean] = (loss.detach(), pred.mean.grad.clone(), pred.cov.grad.clone())
+        if not trains_mean:
+            expect = 0.5 * masked_displacement(pred.mean, target, mask)
+            (mean_grad,) = torch.autograd.grad(expect, pred.mean)
+    # Same value and covariance gradient; the mean's gradient is the point loss's alone.
+    torch.testing.assert_close(grads[True][0], grads[False][0])
+    torch.testing.assert_close(grads[True][2], grads[False][2])
+    torch.testing.assert_close(grads[False][1], mean_grad)
+    assert not torch.allclose(grads[True][1], grads[False][1])

@@ -38,6 +38,8 @@ class PredictionSystem(L.LightningModule):
             and the ``point_weight`` term.
         point_weight: after the warm-up, Gaussian NLL + ``point_weight`` x
             that point loss (0: the NLL alone).
+        nll_trains_mean: ``False``: the NLL trains the covariance only, the
+            mean is fitted by the point loss (see :func:`~trajpred.models.losses.prediction_loss`).
         lr_decay: multiplicative learning-rate decay per epoch (1 = none).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
@@ -55,11 +57,16 @@ class PredictionSystem(L.LightningModule):
         scored: str = "all",
         miss_threshold: float = 2.0,
         point_weight: float = 0.0,
+        nll_trains_mean: bool = True,
     ) -> None:
         super().__init__()
         if not point_weight >= 0:
             raise ConfigError(f"system.point_weight={point_weight}: expected a weight >= 0")
         self.point_weight = float(point_weight)
+        self.nll_trains_mean = bool(nll_trains_mean)
+        if not self.nll_trains_mean and self.point_weight == 0:
+            raise ConfigError("system.nll_trains_mean=false needs system.point_weight > 0: "
+                              "otherwise nothing trains the mean after the warm-up")
         if scored not in ("all", "target"):
             raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
         if warmup_loss not in WARMUP_LOSSES:
@@ -83,7 +90,7 @@ class PredictionSystem(L.LightningModule):
     def _loss(self, pred: Prediction, batch) -> Tensor:
         warmup = self.current_epoch < self.warmup_epochs
         return prediction_loss(pred, batch.y, batch.fut_mask, warmup=warmup, point_loss=self.warmup_loss,
-                               point_weight=self.point_weight)
+                               point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

@@ -12,6 +12,7 @@ gradient), never ``0/0``.
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import torch
@@ -177,6 +178,7 @@ def prediction_loss(
     warmup: bool,
     point_loss: Callable[[Prediction, Tensor, Tensor], Tensor] = masked_mse,
     point_weight: float = 0.0,
+    nll_trains_mean: bool = True,
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
@@ -195,6 +197,12 @@ def prediction_loss(
         point_weight: after the warm-up, a uni-modal Gaussian prediction's loss
             is ``NLL + point_weight * point_loss``: the NLL alone can buy
             likelihood with a wider covariance instead of a better mean.
+        nll_trains_mean: ``False``: the NLL sees the mean detached, so no NLL
+            gradient reaches the parameters through the mean (only through the
+            covariance) and the mean is fitted by the point loss alone: the
+            NLL's pull towards the conditional mean, away from the point
+            loss's minimiser, is cut (cf. Seitzer et al., "On the Pitfalls of
+            Heteroscedastic Uncertainty Estimation", 2022).
     """
     if pred.loss is not None:
         return pred.loss
@@ -204,5 +212,6 @@ def prediction_loss(
         return masked_mixture_nll(pred, target, mask)
     if warmup or pred.cov is None:
         return point_loss(pred, target, mask)
-    nll = masked_gaussian_nll(pred, target, mask)
+    nll = masked_gaussian_nll(pred if nll_trains_mean else dataclasses.replace(pred, mean=pred.mean.detach()),
+                              target, mask)
     return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll

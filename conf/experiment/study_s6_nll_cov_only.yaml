@@ -1,0 +1,26 @@
+# @package _global_
+# Model study, step 6 (f): as step 5, but the NLL trains the covariance only (the mean sees no NLL gradient),
+# so the mean is fitted by ADE alone; on top of step 5.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+encoder:
+  relative: true
+  zero_head: false
+dynamics:
+  structure: kinematic
+  integrator: euler
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  warmup_loss: l2
+  nll_trains_mean: false
+table: study
+row: s6_nll_cov_only
+label: + the NLL trains the covariance only (mean by ADE)
