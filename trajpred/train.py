@@ -135,6 +135,38 @@ def main(cfg: DictConfig) -> dict:
         return {"status": "failed", "error": str(err)}
 
 
+#: Settings that say where or how visibly a run works, not what it computes: a finished run with
+#: other values of these is still the same run.
+PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "data.raw_dir", "data.num_workers",
+                  "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
+
+
+def _flat(node, prefix: str = "") -> dict[str, object]:
+    if isinstance(node, dict):
+        out: dict[str, object] = {}
+        for key, value in node.items():
+            out.update(_flat(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: node}
+
+
+def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
+    """Settings of ``cfg`` that differ from the finished run's ``config.yaml`` (``key: old -> new``).
+
+    A setting the earlier run did not have counts as changed: a restartable
+    sweep must not reuse a result computed under other settings (say, ETH/UCY
+    before ``data.augment_rotation``).
+    """
+    try:
+        old = _flat(OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml")))
+    except Exception:  # missing or unreadable: nothing to compare with, so not the same run
+        return ["config.yaml: missing or unreadable"]
+    new = _flat(OmegaConf.to_container(cfg, resolve=True))
+    place = lambda key: any(key == p or key.startswith(p + ".") for p in PLACE_SETTINGS)  # noqa: E731
+    keys = sorted(k for k in set(old) | set(new) if not place(k) and old.get(k, "<absent>") != new.get(k, "<absent>"))
+    return [f"{k}: {old.get(k, '<absent>')} -> {new.get(k, '<absent>')}" for k in keys]
+
+
 def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
     choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
     if cfg.get("skip_if_done"):
@@ -143,8 +175,12 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
         except (FileNotFoundError, json.JSONDecodeError):
             previous = {}
         if previous.get("status") == "ok":
-            print(f"finished earlier, skipped: {run_dir}")
-            return previous
+            changed = changed_settings(cfg, run_dir)
+            if not changed:
+                print(f"finished earlier, skipped: {run_dir}")
+                return previous
+            more = f" (+{len(changed) - 3} more)" if len(changed) > 3 else ""
+            print(f"finished earlier with other settings, training again: {run_dir} ({'; '.join(changed[:3])}{more})")
     record = {
         "status": "running",
         "error": None,

@@ -98,3 +98,18 @@ def test_best_checkpoint_outside_the_run_is_never_loaded(tmp_path, capsys):
     for outside in (str(evil), str(ckpts / ".." / ".." / "evil.pt"), str(ckpts / "missing.ckpt")):
         assert own_checkpoint(outside, ckpts) is None
         assert "ignoring best checkpoint" in capsys.readouterr().err
+
+
+def test_skip_if_done_reuses_a_finished_run_only_under_the_same_settings(raw_round, tmp_path):
+    base = [*round_overrides(raw_round, tmp_path, "cv_skip"), "model=cv", "skip_if_done=true"]
+    assert run(*base).returncode == 0
+    first = json.loads((tmp_path / "cv_skip" / "metrics.json").read_text())
+    again = run(*base, "trainer.enable_progress_bar=false")  # how visibly it runs: the same run
+    assert again.returncode == 0 and "finished earlier, skipped" in again.stdout
+    assert json.loads((tmp_path / "cv_skip" / "metrics.json").read_text()) == first
+    other = run(*base, "system.miss_threshold=1.0")  # what it computes: trained and scored again
+    assert other.returncode == 0, other.stderr[-2000:]
+    assert "finished earlier with other settings, training again" in other.stdout
+    assert "system.miss_threshold: 2.0 -> 1.0" in other.stdout
+    redone = json.loads((tmp_path / "cv_skip" / "metrics.json").read_text())
+    assert redone["status"] == "ok" and redone["metrics"]["round"]["MR"] >= first["metrics"]["round"]["MR"]
