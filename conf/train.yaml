@@ -37,11 +37,11 @@ system:
   lr: 1e-3
   weight_decay: 0.0
   warmup_epochs: 1
-  warmup_loss: mse
+  warmup_loss: l2  # ADE itself (model study s5: better than MSE for Seq2Seq and H8 on all three datasets)
   lr_decay: 1.0
   scored: all
   miss_threshold: 2.0
-  point_weight: 0.0  # after warm-up: Gaussian NLL + point_weight x point loss
+  point_weight: 1.0  # after warm-up: Gaussian NLL + point_weight x point loss
   nll_trains_mean: true  # false: the NLL trains the covariance only, the point loss the mean
 
 hydra:
