@@ -155,12 +155,16 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
 
     A setting the earlier run did not have counts as changed: a restartable
     sweep must not reuse a result computed under other settings (say, ETH/UCY
-    before ``data.augment_rotation``).
+    before ``data.augment_rotation``). A record without ``config.yaml`` has
+    nothing to compare with and is reused.
     """
+    stored = run_dir / "config.yaml"
+    if not stored.exists():
+        return []  # a record without its config (written by hand or by another tool): nothing to compare with
     try:
-        old = _flat(OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml")))
-    except Exception:  # missing or unreadable: nothing to compare with, so not the same run
-        return ["config.yaml: missing or unreadable"]
+        old = _flat(OmegaConf.to_container(OmegaConf.load(stored)))
+    except Exception:  # unreadable: the settings it ran under are unknown, so it is not the same run
+        return ["config.yaml: unreadable"]
     new = _flat(OmegaConf.to_container(cfg, resolve=True))
     place = lambda key: any(key == p or key.startswith(p + ".") for p in PLACE_SETTINGS)  # noqa: E731
     keys = sorted(k for k in set(old) | set(new) if not place(k) and old.get(k, "<absent>") != new.get(k, "<absent>"))
