@@ -18,10 +18,11 @@ WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber, "l2": masked_displace
 class PredictionSystem(L.LightningModule):
     """Trains and scores one trajectory model on batches of the sample contract.
 
-    Loss: :func:`~trajpred.models.losses.prediction_loss`: a point loss (MSE or
-    Huber; winner-takes-all for a multi-modal model) during ``warmup_epochs``
-    (MTP-GO's warm-up), then the masked Gaussian (mixture) NLL of the
-    ground-truth positions; a model without covariance keeps the point loss, a
+    Loss: :func:`~trajpred.models.losses.prediction_loss`: a point loss (ADE,
+    MSE or Huber; ``conf/train.yaml`` picks ADE; winner-takes-all for a
+    multi-modal model) during ``warmup_epochs`` (MTP-GO's warm-up), then the
+    masked Gaussian (mixture) NLL of the ground-truth positions, plus
+    ``point_weight`` times the point loss; a model without covariance keeps the point loss, a
     model with its own objective (``Prediction.loss``) uses that. Loss covers
     every agent with a valid future; metrics score ``scored`` agents. ANLL/FNLL
     use ``Prediction.samples`` (a kernel density estimate) when a model gives
