@@ -26,6 +26,7 @@ from trajpred.report.collect import status_of_runs
 from trajpred.registry import rows as registry_rows
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.tables import TABLES
+from trajpred.run_settings import changed_settings
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
 SWEEP_LOCK = ".sweep.lock"
@@ -48,6 +49,38 @@ def data_grid(datasets: list[str], scenes: list[str]) -> list[str]:
                              "sweep it on its own")
         grid.append(f"data.scene={','.join(scenes)}")
     return grid
+
+
+def data_overrides(dataset: str) -> list[str]:
+    """The overrides that select one record dataset: ``eth_ucy_<scene>`` is a scene of ``data=eth_ucy``."""
+    scene = next((s for s in SCENES if ethucy.dataset_key(s) == dataset), None)
+    return ["data=eth_ucy", f"data.scene={scene}"] if scene is not None else [f"data={dataset}"]
+
+
+def stale_runs(finished: list[tuple[str, str, int]], *, rows: dict[str, str], out: Path, preset: str,
+               extra: list[str]) -> set[tuple[str, str, int]]:
+    """The finished ``(dataset, row, seed)`` runs whose stored settings differ from what the sweep asks now.
+
+    The same check as the one each job makes (:func:`trajpred.run_settings.changed_settings`),
+    made here so that a sweep whose every run finished earlier still trains the
+    stale ones again; a config that cannot be composed is left to its job, which reports it.
+    """
+    from hydra import compose, initialize_config_dir
+
+    import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers)
+
+    stale = set()
+    with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+        for dataset, row, seed in finished:
+            overrides = [f"experiment={rows[row]}", *data_overrides(dataset), f"seed={seed}", f"preset={preset}", *extra]
+            try:
+                cfg = compose("train", overrides=overrides)
+            except Exception:
+                stale.add((dataset, row, seed))
+                continue
+            if changed_settings(cfg, out / dataset / row / f"seed{seed}"):
+                stale.add((dataset, row, seed))
+    return stale
 
 
 def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: str, out: Path, jobs: int,
@@ -112,9 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         rows = {r: e for r, e in rows.items() if r in wanted}
     record_table = "table1" if args.table == "ethucy" else args.table
     done = status_of_runs([out]) if out.exists() else {}
-    todo = [(d, r, s) for d in keys for r in rows for s in seeds if done.get((record_table, r, d, s)) != "ok"]
-    print(f"{args.table}: {len(rows) * len(keys) * len(seeds) - len(todo)} runs finished, "
-          f"{len(todo)} to run -> {out}", flush=True)
+    wanted_runs = [(d, r, s) for d in keys for r in rows for s in seeds]
+    finished = [run for run in wanted_runs if done.get((record_table, run[1], run[0], run[2])) == "ok"]
+    stale = stale_runs(finished, rows=rows, out=out, preset=args.preset, extra=args.overrides) if finished else set()
+    todo = [run for run in wanted_runs if run not in finished or run in stale]
+    print(f"{args.table}: {len(finished) - len(stale)} runs finished, {len(todo)} to run"
+          + (f" ({len(stale)} of them finished earlier under other settings)" if stale else "") + f" -> {out}",
+          flush=True)
     if todo:
         cmd = sweep_command(table=args.table, datasets=datasets, seeds=seeds, preset=args.preset, out=out,
                             jobs=args.jobs, extra=args.overrides, rows=list(rows), scenes=scenes,

@@ -31,6 +31,7 @@ from trajpred.atomic import write_json_atomic
 from trajpred.errors import TrajpredError, user_error
 from trajpred.metric_names import METRICS
 from trajpred.ownership import exclusive
+from trajpred.run_settings import changed_settings
 
 #: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
 RUN_LOCK = ".run.lock"
@@ -133,42 +134,6 @@ def main(cfg: DictConfig) -> dict:
         if hc.mode != RunMode.MULTIRUN:
             sys.exit(2)
         return {"status": "failed", "error": str(err)}
-
-
-#: Settings that say where or how visibly a run works, not what it computes: a finished run with
-#: other values of these is still the same run.
-PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "data.raw_dir", "data.num_workers",
-                  "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
-
-
-def _flat(node, prefix: str = "") -> dict[str, object]:
-    if isinstance(node, dict):
-        out: dict[str, object] = {}
-        for key, value in node.items():
-            out.update(_flat(value, f"{prefix}{key}."))
-        return out
-    return {prefix[:-1]: node}
-
-
-def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
-    """Settings of ``cfg`` that differ from the finished run's ``config.yaml`` (``key: old -> new``).
-
-    A setting the earlier run did not have counts as changed: a restartable
-    sweep must not reuse a result computed under other settings (say, ETH/UCY
-    before ``data.augment_rotation``). A record without ``config.yaml`` has
-    nothing to compare with and is reused.
-    """
-    stored = run_dir / "config.yaml"
-    if not stored.exists():
-        return []  # a record without its config (written by hand or by another tool): nothing to compare with
-    try:
-        old = _flat(OmegaConf.to_container(OmegaConf.load(stored)))
-    except Exception:  # unreadable: the settings it ran under are unknown, so it is not the same run
-        return ["config.yaml: unreadable"]
-    new = _flat(OmegaConf.to_container(cfg, resolve=True))
-    place = lambda key: any(key == p or key.startswith(p + ".") for p in PLACE_SETTINGS)  # noqa: E731
-    keys = sorted(k for k in set(old) | set(new) if not place(k) and old.get(k, "<absent>") != new.get(k, "<absent>"))
-    return [f"{k}: {old.get(k, '<absent>')} -> {new.get(k, '<absent>')}" for k in keys]
 
 
 def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:

@@ -31,6 +31,22 @@ def sweep(out: Path, raw: Path, cache: Path, *extra: str) -> subprocess.Complete
     return subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=1200)
 
 
+def test_a_finished_sweep_trains_again_only_the_runs_whose_settings_changed(raw, tmp_path):
+    out = tmp_path / "t1"
+    args = [sys.executable, "-m", "trajpred.sweep", "table1", "--rows", "cv,ca", "--datasets", "round", "--seeds", "0",
+            "--preset", "tiny", "--out", str(out), "--jobs", "1", f"data.raw_dir={raw}", "data.recordings=null",
+            "data.stride=25", f"cache_dir={tmp_path / 'cache'}", "data.preprocess_workers=1"]
+    first = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0 and "0 runs finished, 2 to run" in first.stdout, first.stderr[-2000:]
+    stamp = {row: (out / "round" / row / "seed0" / "metrics.json").stat().st_mtime_ns for row in ("cv", "ca")}
+    same = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert "2 runs finished, 0 to run" in same.stdout, same.stdout[-2000:]
+    other = subprocess.run([*args, "system.miss_threshold=1.0"], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert other.returncode == 0, other.stderr[-2000:]
+    assert "0 runs finished, 2 to run (2 of them finished earlier under other settings)" in other.stdout
+    assert all((out / "round" / row / "seed0" / "metrics.json").stat().st_mtime_ns != stamp[row] for row in stamp)
+
+
 def test_registry_has_every_table2_row_and_table1_rows_with_configs():
     assert experiments("table2") == {row: row for row in TABLE2_ROWS}
     assert {"cv", "ca", "proposed"} <= set(experiments("table1"))

@@ -7,10 +7,10 @@ import lightning as L
 import torch
 from torch import Tensor, nn
 
+from trajpred.contract import Prediction
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.metrics import NLL_METRICS, paper_metrics
 from trajpred.models.losses import masked_displacement, masked_huber, masked_mse, prediction_loss
-from trajpred.contract import Prediction
 
 WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber, "l2": masked_displacement}
 
@@ -22,8 +22,8 @@ class PredictionSystem(L.LightningModule):
     MSE or Huber; ``conf/train.yaml`` picks ADE; winner-takes-all for a
     multi-modal model) during ``warmup_epochs`` (MTP-GO's warm-up), then the
     masked Gaussian (mixture) NLL of the ground-truth positions, plus
-    ``point_weight`` times the point loss; a model without covariance keeps the point loss, a
-    model with its own objective (``Prediction.loss``) uses that. Loss covers
+    ``point_weight`` times the point loss; a model without covariance keeps
+    the point loss, a model with its own objective (``Prediction.loss``) uses that. Loss covers
     every agent with a valid future; metrics score ``scored`` agents. ANLL/FNLL
     use ``Prediction.samples`` (a kernel density estimate) when a model gives
     them, else the Gaussian mixture of a multi-modal model (``mode_cov``; the

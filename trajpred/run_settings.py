@@ -1,0 +1,62 @@
+"""What a finished run was computed under, and whether a new request is the same run.
+
+One check, used where a run is started (``train``: ``skip_if_done``) and where
+a sweep decides what is left to run, so a restart never reuses a result
+computed under other settings. Plain OmegaConf, no torch.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+#: Settings that say where or how visibly a run works, not what it computes: a finished run with
+#: other values of these is still the same run.
+PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "data.raw_dir", "data.num_workers",
+                  "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
+#: The value shown for a setting one side does not have.
+ABSENT = "<absent>"
+
+
+def _flat(node, prefix: str = "") -> dict[str, object]:
+    if isinstance(node, dict):
+        out: dict[str, object] = {}
+        for key, value in node.items():
+            out.update(_flat(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: node}
+
+
+def _is_place(key: str) -> bool:
+    return any(key == p or key.startswith(p + ".") for p in PLACE_SETTINGS)
+
+
+def comparable(cfg: DictConfig) -> dict[str, object]:
+    """The resolved settings of a run config, flattened, without the place settings.
+
+    The logger is dropped before resolving: its save dir interpolates Hydra's
+    runtime output dir, which a sweep composing a job's config does not have.
+    """
+    node = {k: cfg[k] for k in cfg if k != "logger"}  # reading keys leaves cfg (and its struct flag) as it is
+    return {k: v for k, v in _flat(OmegaConf.to_container(OmegaConf.create(node), resolve=True)).items()
+            if not _is_place(k)}
+
+
+def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
+    """Settings of ``cfg`` that differ from the finished run's ``config.yaml`` (``key: old -> new``).
+
+    A setting the earlier run did not have counts as changed: a restartable
+    sweep must not reuse a result computed under other settings (say, ETH/UCY
+    before ``data.augment_rotation``). A record without ``config.yaml`` has
+    nothing to compare with and is reused.
+    """
+    stored = Path(run_dir) / "config.yaml"
+    if not stored.exists():
+        return []  # a record without its config (written by hand or by another tool): nothing to compare with
+    try:
+        old = comparable(OmegaConf.load(stored))
+    except Exception:  # unreadable: the settings it ran under are unknown, so it is not the same run
+        return ["config.yaml: unreadable"]
+    new = comparable(cfg)
+    keys = sorted(k for k in set(old) | set(new) if old.get(k, ABSENT) != new.get(k, ABSENT))
+    return [f"{k}: {old.get(k, ABSENT)} -> {new.get(k, ABSENT)}" for k in keys]
