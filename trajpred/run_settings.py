@@ -16,6 +16,14 @@ PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "d
                   "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
 #: The value shown for a setting one side does not have.
 ABSENT = "<absent>"
+#: Settings added after runs were made, with the value that reproduces what those runs computed: a finished
+#: run without the key is the same run as a request with this value (and only with it), so adding an option
+#: does not retrain every finished run. A setting missing here counts as changed whenever it is absent.
+BEFORE_IT_EXISTED: dict[str, object] = {
+    "data.augment_rotation": False,
+    "model.comoving": False,
+    "dynamics.damping_init": None,
+}
 
 
 def _flat(node, prefix: str = "") -> dict[str, object]:
@@ -47,7 +55,9 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
 
     A setting the earlier run did not have counts as changed: a restartable
     sweep must not reuse a result computed under other settings (say, ETH/UCY
-    before ``data.augment_rotation``). A record without ``config.yaml`` has
+    before ``data.augment_rotation``), unless :data:`BEFORE_IT_EXISTED` says
+    the requested value is what runs computed before the setting existed. A
+    record without ``config.yaml`` has
     nothing to compare with and is reused.
     """
     stored = Path(run_dir) / "config.yaml"
@@ -58,5 +68,8 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
     except Exception:  # unreadable: the settings it ran under are unknown, so it is not the same run
         return ["config.yaml: unreadable"]
     new = comparable(cfg)
+    for key, value in BEFORE_IT_EXISTED.items():
+        if key in new and key not in old:
+            old[key] = value
     keys = sorted(k for k in set(old) | set(new) if old.get(k, ABSENT) != new.get(k, ABSENT))
     return [f"{k}: {old.get(k, ABSENT)} -> {new.get(k, ABSENT)}" for k in keys]

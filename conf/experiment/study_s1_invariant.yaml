@@ -8,12 +8,15 @@ defaults:
 # Every study knob is set here, so a step does not change with the defaults.
 model:
   relative_state: true
+  comoving: false
 encoder:
   relative: true
   zero_head: false
+  expand: 4
 dynamics:
   structure: free
   integrator: euler
+  damping_init: null
 decoder:
   stable: false
 system:

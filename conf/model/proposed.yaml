@@ -9,3 +9,4 @@ pred_len: ${horizon.pred_len}
 dt: ${horizon.dt}
 control_dim: 16
 relative_state: true  # dynamics on the state relative to the last observed position; false: the paper
+comoving: false  # true: dynamics in the frame moving with the last observed velocity (damping relaxes towards constant velocity)

@@ -209,3 +209,62 @@ def test_koopman_integrators_and_their_jacobians(method: str):
         torch.testing.assert_close(jac[i], ref, rtol=1e-10, atol=1e-12)
     with pytest.raises(Exception, match="dynamics.integrator='leapfrog'"):
         KoopmanDynamics(control_dim=3, integrator="leapfrog")
+
+
+def _comoving_pair(scene_batch, *, damping_init=None):
+    """The same weights in the relative frame and in the co-moving frame, float64."""
+    models = []
+    for comoving in (False, True):
+        torch.manual_seed(3)
+        m = ProposedModel(
+            encoder=functools.partial(MixedMambaEncoder, hidden=16, heads=2, relative=True),
+            decoder=functools.partial(GraphControlDecoder, hidden=16, heads=2, stable=True),
+            dynamics=functools.partial(LinearSSMDynamics, structure="kinematic", damping_init=damping_init),
+            pred_len=8, dt=0.2, control_dim=8, relative_state=True, comoving=comoving,
+        ).double()
+        models.append(m)
+    batch = scene_batch(2, seed=5)
+    for key in ("x", "y", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    return models, batch
+
+
+def test_comoving_frame_without_damping_is_the_same_model(scene_batch):
+    # The double integrator is Galilean invariant: shifting the frame by p0 + v0 t changes nothing.
+    (rel, com), batch = _comoving_pair(scene_batch)
+    for m in (rel, com):
+        m.dynamics.raw_damping.data.fill_(-80.0)  # damping ~ 0
+    a, b = rel(batch), com(batch)
+    assert torch.allclose(a.mean, b.mean, atol=1e-10, rtol=0)
+    assert torch.allclose(a.cov, b.cov, atol=1e-12, rtol=0)
+
+
+def test_comoving_damping_relaxes_towards_constant_velocity_not_rest(scene_batch):
+    # With B = 0 the control does nothing: the co-moving model is exactly CV, while the same damping in the
+    # relative frame decays the velocity to rest, v_k = (1 - d dt)^k v_0 (Euler), hand-computed below.
+    (rel, com), batch = _comoving_pair(scene_batch, damping_init=2.0)
+    for m in (rel, com):
+        m.dynamics.B.data.zero_()
+    p0, v0 = batch.x[:, -1, :2], batch.x[:, -1, 2:4]
+    steps = torch.arange(1, 9, dtype=torch.float64)[None, :, None]
+    cv = p0[:, None] + steps * 0.2 * v0[:, None]
+    assert torch.allclose(com(batch).mean, cv, atol=1e-10, rtol=0)
+    d = com.dynamics.damping
+    assert d.tolist() == pytest.approx([2.0, 2.0], abs=1e-6)  # initialised in float32, then cast
+    decay = 1.0 - d * 0.2  # velocity factor per step, per axis
+    # p_k = p0 + dt v0 (1 + r + ... + r^(k-1)) = p0 + dt v0 (1 - r^k) / (1 - r)
+    damped = p0[:, None] + 0.2 * v0[:, None] * (1 - decay**steps) / (1 - decay)
+    assert torch.allclose(rel(batch).mean, damped, atol=1e-10, rtol=0)
+
+
+def test_comoving_needs_relative_state_and_damping_init_needs_kinematic():
+    from trajpred.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="model.comoving=true needs model.relative_state=true"):
+        ProposedModel(encoder=functools.partial(SingleMambaEncoder, hidden=8, heads=1),
+                      decoder=functools.partial(NoGraphControlDecoder, hidden=8),
+                      dynamics=LinearSSMDynamics, pred_len=2, dt=0.2, control_dim=4, comoving=True)
+    for kwargs in (dict(structure="free", damping_init=1.0), dict(structure="kinematic", damping_init=0.0),
+                   dict(structure="kinematic", damping_init=float("nan"))):
+        with pytest.raises(ConfigError, match="dynamics.damping_init"):
+            LinearSSMDynamics(control_dim=4, **kwargs)

@@ -24,6 +24,7 @@ from torch import Tensor, nn
 from torch.func import jacrev, vmap
 
 from trajpred.errors import ConfigError
+from trajpred.models.softplus import inv_softplus
 
 STATE_DIM = 4
 
@@ -102,6 +103,14 @@ class LinearSSMDynamics(Dynamics):
             double integrator); ``d dt`` is capped at 2, so every eigenvalue
             of the discrete step ``I + A dt`` (1, 1, 1 - d dt) lies in
             [-1, 1] whatever the weights, and ``A`` never reads positions.
+        damping_init: initial damping ``d`` (1/s) of the kinematic structure;
+            ``None``: ``softplus(-6) = 0.0025``, about none (the double
+            integrator). In the model's co-moving frame (``ProposedModel(
+            comoving=True)``) the damping relaxes the velocity towards the
+            last observed one rather than towards rest: with ``B u`` as a
+            commanded velocity change, ``dv/dt = B u - d v`` is the first-order
+            velocity lag of the social-force model (relaxation time ``1/d``,
+            about 0.5 s for pedestrians, Helbing & Molnar 1995).
         integrator: ``"euler"`` (the paper), ``"heun"`` or ``"rk4"``, the
             control held over the step. The EKF Jacobian is the exact one of
             the chosen step: ``I + hA``, ``+ (hA)^2/2`` (Heun), ``+ (hA)^3/6 +
@@ -115,17 +124,22 @@ class LinearSSMDynamics(Dynamics):
     STRUCTURES = ("free", "kinematic")
 
     def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free",
-                 integrator: str = "euler") -> None:
+                 integrator: str = "euler", damping_init: float | None = None) -> None:
         super().__init__()
         self.integrator = _check_integrator(integrator)
         if structure not in self.STRUCTURES:
             raise ConfigError(f"dynamics.structure={structure!r}: expected one of {', '.join(self.STRUCTURES)}")
         self.control_dim = control_dim
         self.structure = structure
+        if damping_init is not None and (structure != "kinematic" or not damping_init > 0):
+            raise ConfigError(
+                f"dynamics.damping_init={damping_init!r}: expected a damping > 0 (1/s), with dynamics.structure=kinematic"
+            )
         if structure == "free":
             self.A = nn.Parameter(double_integrator())
         else:
-            self.raw_damping = nn.Parameter(torch.full((2,), -6.0))  # softplus(-6) = 0.0025 1/s
+            raw = -6.0 if damping_init is None else float(inv_softplus(torch.tensor(float(damping_init))))
+            self.raw_damping = nn.Parameter(torch.full((2,), raw))
         self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale))
 
     @property

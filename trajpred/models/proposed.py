@@ -13,6 +13,7 @@ import torch
 from torch import Tensor, nn
 
 from trajpred.contract import TrajectoryModel, check_current_state
+from trajpred.errors import ConfigError
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
 from trajpred.contract import Prediction
@@ -52,6 +53,16 @@ class ProposedModel(TrajectoryModel):
             model's ``A`` read absolute positions). The decoder always sees the
             states in the common sample frame (its graph compares agents).
             ``False``: the paper's states in the sample frame.
+        comoving: (needs ``relative_state``) run the dynamics in the frame
+            that moves with each agent's last observed velocity ``v_0``: the
+            state is ``(p_k - p_0 - v_0 k dt, v_k - v_0)``, its deviation from
+            constant velocity. The double integrator is Galilean invariant,
+            so without damping this is the same model as ``relative_state``;
+            with the kinematic structure's damping, velocities relax towards
+            ``v_0`` (constant velocity) instead of towards rest, and a
+            control becomes a commanded velocity change whose position error
+            grows linearly, not quadratically, with the horizon. The frame
+            shift is deterministic, so the EKF covariance is unchanged.
 
     Shapes (A = batch.num_nodes, T = pred_len):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -72,6 +83,7 @@ class ProposedModel(TrajectoryModel):
         control_dim: int = 16,
         p0: float = 1e-5,
         relative_state: bool = False,
+        comoving: bool = False,
     ) -> None:
         super().__init__()
         if pred_len < 1 or dt <= 0 or p0 <= 0:
@@ -84,6 +96,9 @@ class ProposedModel(TrajectoryModel):
         self.control_dim = control_dim
         self.p0 = float(p0)
         self.relative_state = bool(relative_state)
+        if comoving and not relative_state:
+            raise ConfigError("model.comoving=true needs model.relative_state=true (the co-moving frame is relative)")
+        self.comoving = bool(comoving)
 
     def forward(self, batch) -> Prediction:
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
@@ -102,23 +117,20 @@ class ProposedModel(TrajectoryModel):
         blocks = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
         blocks = blocks if blocks.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
         s_ref = x[:, -1, :4]
-        # Offset between the dynamics' frame and the sample frame (zero unless relative).
-        offset = torch.cat([s_ref[:, :2], torch.zeros_like(s_ref[:, 2:])], dim=-1)
-        if not self.relative_state:
-            offset = torch.zeros_like(offset)
-        s = s_ref - offset
+        offset = self._frame_offset(s_ref)
+        s = s_ref - offset(0)
         P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
         states, covs, controls, noises = [], [], [], []
         for k in range(self.pred_len):
             Q = self.decoder.process_noise(u)
             s_next, F = self.dynamics.step_and_jacobian(s, u, self.dt)
             P = ekf_predict(P, F, Q)
-            states.append(s_next + offset)
+            states.append(s_next + offset(k + 1))
             covs.append(P)
             controls.append(u)
             noises.append(Q)
             if k + 1 < self.pred_len:
-                u = self.decoder(s + offset, u, s_ref=s_ref, edge_index=last_edges, blocks=blocks)
+                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks)
             s = s_next
         state = torch.stack(states, dim=1)
         P_all = torch.stack(covs, dim=1)
@@ -127,6 +139,17 @@ class ProposedModel(TrajectoryModel):
             cov=position_covariance(P_all),
             extras={"u": torch.stack(controls, dim=1), "Q": torch.stack(noises, dim=1), "state": state, "P": P_all},
         )
+
+    def _frame_offset(self, s_ref: Tensor) -> Callable[[int], Tensor]:
+        """``k -> `` the sample-frame state of the dynamics' origin at step ``k`` [A, 4] (zero unless relative)."""
+        zero = torch.zeros_like(s_ref)
+        if not self.relative_state:
+            return lambda k: zero
+        p0, v0 = s_ref[:, :2], s_ref[:, 2:]
+        if not self.comoving:
+            fixed = torch.cat([p0, torch.zeros_like(v0)], dim=-1)
+            return lambda k: fixed
+        return lambda k: torch.cat([p0 + (k * self.dt) * v0, v0], dim=-1)
 
     def interpretability(self) -> dict[str, Tensor]:
         """Learned constant matrices, detached: ``A``, ``B`` (ssm) or ``A1``, ``B1``, ``C``

@@ -1,0 +1,30 @@
+# @package _global_
+# Model study, step 7 (a, c): the dynamics run in the frame moving with the last observed velocity, with a
+# velocity damping starting at 2 1/s (0.5 s relaxation, the social-force model's): a control commands a
+# velocity change that relaxes back to constant velocity; on top of step 5.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: true
+encoder:
+  relative: true
+  zero_head: false
+  expand: 4
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: 2.0
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s7_comoving
+label: + co-moving frame, damping 2 1/s towards constant velocity

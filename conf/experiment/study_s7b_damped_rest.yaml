@@ -1,0 +1,29 @@
+# @package _global_
+# Model study, step 7b (the control for step 7): the same damping, 2 1/s, in the relative frame, where it
+# relaxes velocities towards rest; on top of step 5.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: false
+encoder:
+  relative: true
+  zero_head: false
+  expand: 4
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: 2.0
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s7b_damped_rest
+label: + damping 2 1/s towards rest (control for 7)

@@ -1,0 +1,29 @@
+# @package _global_
+# Model study, step 8 (d): half the Mamba width (block expansion 2 instead of the paper's 4, d_inner 64),
+# about twice the training throughput; on top of step 5.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: false
+encoder:
+  relative: true
+  zero_head: false
+  expand: 2
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: null
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s8_half_width
+label: + half the Mamba width (expand 2)
