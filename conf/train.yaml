@@ -8,8 +8,11 @@ defaults:
   - dynamics: ssm
   - trainer: cpu
   - logger: csv
-  - experiment: null
+  - optimizer: adam
+  - scheduler: constant
   - preset: quick
+  # after the preset, so a row can keep its own schedule (e.g. mmTransformer's learning rate)
+  - experiment: null
   - hparams_search: null
 
 seed: 1234
@@ -34,11 +37,9 @@ label: null
 
 system:
   _target_: trajpred.lit.system.PredictionSystem
-  lr: 1e-3
-  weight_decay: 0.0
+  # optimizer, scheduler: the optimizer/ and scheduler/ groups (system.optimizer.lr=..., system.scheduler.gamma=...)
   warmup_epochs: 1
   warmup_loss: l2  # ADE itself (model study s5: better than MSE for Seq2Seq and H8 on all three datasets)
-  lr_decay: 1.0
   scored: all
   miss_threshold: 2.0
   point_weight: 1.0  # after warm-up: Gaussian NLL + point_weight x point loss

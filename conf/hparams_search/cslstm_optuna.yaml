@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: cslstm
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       model.encoder_hidden: choice(32, 64, 128)
       model.decoder_hidden: choice(64, 128)

@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: mmtransformer
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       model.d_model: choice(64, 128)
       model.social_layers: choice(1, 2)

@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: proposed
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       encoder.hidden: choice(16, 32, 64)
       model.control_dim: choice(8, 16, 32)

@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: seq2seq
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       model.hidden: choice(32, 64, 128)
       model.embedding: choice(32, 64)

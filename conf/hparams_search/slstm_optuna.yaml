@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: slstm
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       model.hidden: choice(64, 128)
       model.cell_size: interval(2.0, 8.0)

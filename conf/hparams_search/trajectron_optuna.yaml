@@ -11,6 +11,6 @@ hydra:
   sweeper:
     study_name: trajectron
     params:
-      system.lr: tag(log, interval(3e-4, 3e-3))
+      system.optimizer.lr: tag(log, interval(3e-4, 3e-3))
       model.dec_hidden: choice(64, 128)
       model.kl_weight: tag(log, interval(1.0, 100.0))

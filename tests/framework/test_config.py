@@ -15,7 +15,8 @@ from trajpred.contract import Prediction, TrajectoryModel
 from trajpred.data.sample import make_sample
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "experiment", "preset",
+GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "optimizer", "scheduler",
+          "experiment", "preset",
           "hparams_search", "hydra/launcher", "hydra/sweeper")
 
 
@@ -111,7 +112,7 @@ def test_every_search_space_names_keys_of_its_model(option, tmp_path):
     assert cfg.hydra.runtime.choices["model"] == model and cfg.hydra.mode.name == "MULTIRUN"
     assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper") and cfg.hydra.sweeper.direction == "minimize"
     params = dict(cfg.hydra.sweeper.params)
-    assert "system.lr" in params and len(params) >= 3
+    assert "system.optimizer.lr" in params and len(params) >= 3
     for key in params:
         node = cfg
         for part in key.split("."):
@@ -128,3 +129,40 @@ def test_slurm_launcher_composes_onto_submitit(tmp_path):
     launcher = cfg.hydra.launcher
     assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
     assert launcher.partition == "gpu" and launcher.gpus_per_node == 1 and launcher.timeout_min == 240
+
+
+@pytest.mark.parametrize("group", ("optimizer", "scheduler"))
+def test_optimizer_and_scheduler_options_build_what_the_system_steps(group, tmp_path):
+    from trajpred.lit.system import PredictionSystem
+
+    for option in options(group):
+        cfg = compose_with(tmp_path, f"{group}={option}", "model=seq2seq", "preset=sweep")
+        model = instantiate(cfg.model)
+        system = instantiate(cfg.system, model=model)
+        assert isinstance(system, PredictionSystem)
+        conf = system.configure_optimizers()
+        optimizer, scheduler = conf["optimizer"], conf["lr_scheduler"]["scheduler"]
+        assert type(optimizer).__name__ == cfg.system.optimizer._target_.rsplit(".", 1)[1]
+        assert type(scheduler).__name__ == cfg.system.scheduler._target_.rsplit(".", 1)[1]
+        assert optimizer.param_groups[0]["lr"] == 2e-3  # the sweep preset's, whatever the option
+        first = [p for p in model.parameters()][0]
+        assert optimizer.param_groups[0]["params"][0] is first
+
+
+def test_presets_set_the_schedule_and_an_experiment_overrides_its_preset(tmp_path):
+    def lr_after(cfg, epochs: int) -> float:
+        scheduler = instantiate(cfg.system.scheduler)(torch.optim.SGD([torch.zeros(1, requires_grad=True)], lr=1.0))
+        for _ in range(epochs):
+            scheduler.step()
+        return scheduler.get_last_lr()[0]
+
+    sweep = compose_with(tmp_path, "preset=sweep", "model=seq2seq")
+    assert sweep.system.optimizer.lr == 2e-3 and lr_after(sweep, 2) == pytest.approx(0.81)
+    paper = compose_with(tmp_path, "preset=paper", "model=seq2seq")
+    assert paper.system.optimizer.lr == 1e-4 and lr_after(paper, 5) == 1.0
+    for preset in ("quick", "sweep", "paper"):
+        mmt = compose_with(tmp_path, f"preset={preset}", "experiment=t1_mmtransformer")
+        assert mmt.system.optimizer.lr == 5e-4, preset
+    cosine = compose_with(tmp_path, "scheduler=cosine", "preset=sweep", "model=seq2seq")  # the command line wins
+    assert cosine.system.scheduler.T_max == 4 == cosine.trainer.max_epochs
+    assert lr_after(cosine, 2) == pytest.approx(0.5) and lr_after(cosine, 4) == pytest.approx(0.0, abs=1e-12)

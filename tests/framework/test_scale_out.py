@@ -89,4 +89,4 @@ def test_optuna_search_runs_two_trials_on_the_validation_objective(raw, tmp_path
     result = yaml.safe_load((out / "optimization_results.yaml").read_text())
     # the best value Optuna reports is the lowest best-validation ADE of the trials, not a test metric
     assert result["best_value"] == pytest.approx(min(r["best_val_ADE"] for r in records))
-    assert set(result["best_params"]) == {"system.lr", "encoder.hidden", "model.control_dim"}
+    assert set(result["best_params"]) == {"system.optimizer.lr", "encoder.hidden", "model.control_dim"}

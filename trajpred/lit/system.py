@@ -1,7 +1,9 @@
 """The LightningModule shared by every model: loss, one step, metrics, optimiser."""
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 
 import lightning as L
 import torch
@@ -31,8 +33,10 @@ class PredictionSystem(L.LightningModule):
 
     Args:
         model: a ``nn.Module`` mapping a batch to a :class:`Prediction`.
-        lr: Adam learning rate.
-        weight_decay: Adam weight decay.
+        optimizer: called on the model's parameters (``conf/optimizer``, a
+            ``_partial_`` of a ``torch.optim`` class; default Adam, lr 1e-3).
+        scheduler: ``None``, or called on the optimizer and stepped once per
+            epoch (``conf/scheduler``: exponential decay or cosine).
         warmup_epochs: epochs of point loss before the NLL.
         warmup_loss: that point loss: ``"mse"``, ``"huber"`` or ``"l2"`` (the
             mean Euclidean error, ADE itself); also the loss of point predictors
@@ -41,7 +45,6 @@ class PredictionSystem(L.LightningModule):
             that point loss (0: the NLL alone).
         nll_trains_mean: ``False``: the NLL trains the covariance only, the
             mean is fitted by the point loss (see :func:`~trajpred.models.losses.prediction_loss`).
-        lr_decay: multiplicative learning-rate decay per epoch (1 = none).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
     """
@@ -50,11 +53,10 @@ class PredictionSystem(L.LightningModule):
         self,
         *,
         model: nn.Module,
-        lr: float = 1e-3,
-        weight_decay: float = 0.0,
+        optimizer: Callable[..., torch.optim.Optimizer] = functools.partial(torch.optim.Adam, lr=1e-3),
+        scheduler: Callable[..., torch.optim.lr_scheduler.LRScheduler] | None = None,
         warmup_epochs: int = 1,
         warmup_loss: str = "mse",
-        lr_decay: float = 1.0,
         scored: str = "all",
         miss_threshold: float = 2.0,
         point_weight: float = 0.0,
@@ -72,10 +74,13 @@ class PredictionSystem(L.LightningModule):
             raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
         if warmup_loss not in WARMUP_LOSSES:
             raise ConfigError(f"system.warmup_loss={warmup_loss!r}: expected one of {', '.join(WARMUP_LOSSES)}")
-        if not lr > 0:
-            raise ConfigError(f"system.lr={lr}: expected a positive learning rate")
+        lr = getattr(optimizer, "keywords", {}).get("lr")
+        if lr is not None and not lr > 0:
+            raise ConfigError(f"system.optimizer.lr={lr}: expected a positive learning rate")
+        # The model's weights are in the checkpoint's state dict, the callables are config (config.yaml).
+        self.save_hyperparameters(ignore=["model", "optimizer", "scheduler"])
         self.model = model
-        self.lr, self.weight_decay, self.lr_decay = lr, weight_decay, lr_decay
+        self.optimizer, self.scheduler = optimizer, scheduler
         self.warmup_epochs, self.scored = warmup_epochs, scored
         self.warmup_loss = WARMUP_LOSSES[warmup_loss]
         self.metrics = nn.ModuleDict({s: paper_metrics(miss_threshold) for s in ("val", "test")})
@@ -101,7 +106,7 @@ class PredictionSystem(L.LightningModule):
             raise TrajpredError(
                 f"non-finite {stage} loss ({loss.item()}) at global step {self.global_step}, epoch {self.current_epoch}, "
                 f"batch of {n} samples (recording/frame/track of the first: {batch.meta[0].tolist()}); "
-                "lower system.lr or check the data"
+                "lower system.optimizer.lr or check the data"
             )
         self.log(f"{stage}/loss", loss, batch_size=n, prog_bar=True, on_step=stage == "train", on_epoch=True,
                  sync_dist=True)  # one process: a no-op; DDP: the epoch loss over all ranks
@@ -139,8 +144,7 @@ class PredictionSystem(L.LightningModule):
         self.test_results = self._epoch_end("test")
 
     def configure_optimizers(self):
-        optimizer = torch.optim.Adam(self.model.parameters(), lr=self.lr, weight_decay=self.weight_decay)
-        if self.lr_decay == 1.0:
+        optimizer = self.optimizer(self.model.parameters())
+        if self.scheduler is None:
             return optimizer
-        scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=self.lr_decay)
-        return {"optimizer": optimizer, "lr_scheduler": scheduler}
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": self.scheduler(optimizer), "interval": "epoch"}}
