@@ -74,9 +74,9 @@ FIG_RUNS = $(OUT)/figures
 figures: install
 	$(PYTHON) -m trajpred.sweep table1 --rows cv,seq2seq,proposed --datasets sim_highway --seeds $(FIG_SEEDS) \
 		--preset sweep --jobs $(JOBS) --out $(FIG_RUNS) threads=1 $(OVERRIDES)
-	$(PYTHON) -m trajpred.plot $(FIG_RUNS)/sim_highway/proposed/seed0 --scenes 1 --out docs/figures \
+	$(PYTHON) -m trajpred.runs.plot $(FIG_RUNS)/sim_highway/proposed/seed0 --scenes 1 --out docs/figures \
 		--compare $(FIG_RUNS)/sim_highway/seq2seq/seed0 $(FIG_RUNS)/sim_highway/cv/seed0
-	$(PYTHON) -m trajpred.plot $(FIG_RUNS) --out docs/figures
+	$(PYTHON) -m trajpred.runs.plot $(FIG_RUNS) --out docs/figures
 	$(PYTHON) -m trajpred.report table1 $(FIG_RUNS) --figure --out docs/figures
 
 clean:

@@ -19,9 +19,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("run.py", "train and test one configuration (Hydra overrides, --multirun), as python run.py"),
     "sweep": ("trajpred.sweep", "a whole table's runs, restartable (table1, table2, ethucy, study)"),
     "report": ("trajpred.report.__main__", "print / write a table from finished runs"),
-    "rescore": ("trajpred.rescore", "score finished runs again from their checkpoints"),
-    "export": ("trajpred.export", "write a run's test predictions to a file"),
-    "plot": ("trajpred.plot", "figures of a run, or compare runs"),
+    "rescore": ("trajpred.runs.rescore", "score finished runs again from their checkpoints"),
+    "export": ("trajpred.runs.export", "write a run's test predictions to a file"),
+    "plot": ("trajpred.runs.plot", "figures of a run, or compare runs"),
     "bench": ("trajpred.bench.{}", "benchmarks: trajpred bench data|model|threads [args]"),
 }
 BENCHES = ("data", "model", "threads")

@@ -50,10 +50,6 @@ class Prediction:
             distribution of a sampling-based model (Trajectron++). When set,
             ANLL/FNLL score a Gaussian kernel density estimate over them
             instead of ``cov`` (the seed paper's protocol for such models).
-        loss: 0-dim or None: the model's own training objective, for a model
-            whose loss is not a function of its prediction alone (a CVAE's
-            ELBO uses the posterior over the latent in training mode). When
-            set, :func:`~trajpred.models.losses.prediction_loss` returns it.
         extras: model-specific tensors for interpretability (e.g. controls
             ``u`` [A, T, d_u]); never scored.
     """
@@ -64,7 +60,6 @@ class Prediction:
     mode_cov: Tensor | None = None
     mode_prob: Tensor | None = None
     samples: Tensor | None = None
-    loss: Tensor | None = None
     extras: dict[str, Tensor] | None = None
 
     @property
@@ -87,7 +82,6 @@ class Prediction:
         mode_cov: Tensor | None = None,
         *,
         samples: Tensor | None = None,
-        loss: Tensor | None = None,
         extras: dict[str, Tensor] | None = None,
     ) -> Prediction:
         """Build a prediction whose point estimate is the most probable mode."""
@@ -101,7 +95,6 @@ class Prediction:
             mode_cov=mode_cov,
             mode_prob=mode_prob,
             samples=samples,
-            loss=loss,
             extras=extras,
         )
 
@@ -117,6 +110,15 @@ class TrajectoryModel(nn.Module, ABC):
     @abstractmethod
     def forward(self, batch) -> Prediction:
         """Predict every node of a PyG ``Batch``/``Data`` of the sample contract."""
+
+    def loss(self, pred: Prediction, batch) -> Tensor | None:
+        """The model's own training objective, or ``None`` for the house's
+        (:func:`~trajpred.models.losses.prediction_loss`, chosen by the
+        prediction's form). For a model whose objective is not a function of
+        its prediction alone: a CVAE's ELBO reads the posterior over its
+        latent, which ``forward`` leaves in ``pred.extras`` in training mode.
+        """
+        return None
 
     def fit_offline(self, batches: Iterable) -> None:
         """Fit a model without trainable parameters on the training batches (default: nothing to fit)."""

@@ -16,6 +16,10 @@ from omegaconf import OmegaConf
 
 from trajpred import REPO_ROOT
 
+#: The config groups that are parts of the paper's model (its Table-2 switches); a model config that
+#: builds one names it as a key (``model.encoder: ${encoder}``).
+PART_GROUPS: tuple[str, ...] = ("encoder", "decoder", "dynamics")
+
 #: Where the registry rows live.
 EXPERIMENT_DIR: Path = REPO_ROOT / "conf" / "experiment"
 

@@ -4,18 +4,19 @@ Every run directory (Hydra's output dir) ends up holding:
 
 - ``.hydra/`` (Hydra's own: composed config, overrides, choices)
 - ``config.yaml`` the fully resolved config
-- ``metrics.json`` status, registry labels, choices, seed, git commit and
-  the test metrics per dataset (the only file the reports read)
+- ``metrics.json`` the run record (:class:`trajpred.runs.record.RunRecord`:
+  status, registry labels, choices, seed, git commit, the test metrics per
+  dataset; the only file the reports read)
 - ``checkpoints/``, ``logs/`` (CSV / TensorBoard)
 """
 from __future__ import annotations
 
-import json
 import os
 import socket
 import subprocess
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
 import lightning as L
@@ -27,11 +28,13 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from trajpred import REPO_ROOT
-from trajpred.atomic import write_json_atomic
 from trajpred.errors import TrajpredError, user_error
+from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
 from trajpred.ownership import exclusive
+from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
+from trajpred.runs.record import RunRecord
 
 #: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
 RUN_LOCK = ".run.lock"
@@ -72,7 +75,8 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", monitor="val/ADE", mode="min", save_last=True,
                                  filename="best-epoch{epoch:03d}", auto_insert_metric_name=False)
-    trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint], default_root_dir=str(run_dir))
+    trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint, FitOffline()],
+                          default_root_dir=str(run_dir))
     if system.trainable:
         trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
         best = own_checkpoint(checkpoint.best_model_path, run_dir / "checkpoints")
@@ -80,9 +84,10 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
         score = checkpoint.best_model_score
         best_val = None if score is None or not torch.isfinite(score) else float(score)
     else:
-        model.fit_offline(datamodule.train_dataloader())
-        (run_dir / "checkpoints").mkdir(exist_ok=True)
-        torch.save(model.state_dict(), run_dir / "checkpoints" / "model.pt")
+        with warnings.catch_warnings():  # "no optimizer" is the point here, not a mistake to warn about
+            warnings.filterwarnings("ignore", message=".*configure_optimizers.* returned `None`")
+            trainer.fit(system, datamodule=datamodule)  # FitOffline fits the model and stops before the first epoch
+        trainer.save_checkpoint(run_dir / "checkpoints" / "last.ckpt", weights_only=True)
         trainer.test(system, datamodule=datamodule)
         best_val = None
     return dict(system.test_results), best_val
@@ -137,57 +142,45 @@ def main(cfg: DictConfig) -> dict:
 
 
 def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
-    choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
+    # Hydra composes every group; a model that never builds a part (a baseline's encoder) does not list it.
+    choices = {k: v for k, v in hc.runtime.choices.items()
+               if not k.startswith("hydra") and (k not in PART_GROUPS or k in cfg.model)}
     if cfg.get("skip_if_done"):
-        try:
-            previous = json.loads((run_dir / "metrics.json").read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
-            previous = {}
-        if previous.get("status") == "ok":
+        previous = RunRecord.read(run_dir)
+        if previous.ok:
             changed = changed_settings(cfg, run_dir)
             if not changed:
                 print(f"finished earlier, skipped: {run_dir}")
-                return previous
+                return previous.to_json()
             more = f" (+{len(changed) - 3} more)" if len(changed) > 3 else ""
             print(f"finished earlier with other settings, training again: {run_dir} ({'; '.join(changed[:3])}{more})")
-    record = {
-        "status": "running",
-        "error": None,
-        "table": cfg.get("table"),
-        "row": cfg.get("row"),
-        "label": cfg.get("label") or choices.get("model"),
-        "model": choices.get("model"),
-        "choices": choices,
-        "seed": int(cfg.seed),
-        "scored": cfg.system.get("scored", "all"),
-        "git_commit": git_commit(),
-        "metrics": {},
-        "best_val_ADE": None,  # the best checkpoint's validation ADE (the search objective)
-        # Who runs it: a report can tell a killed run (process gone) from one in progress.
-        "pid": os.getpid(),
-        "host": socket.gethostname(),
-    }
-    write_json_atomic(run_dir / "metrics.json", record)
+    record = RunRecord(
+        table=cfg.get("table"), row=cfg.get("row"), label=cfg.get("label") or choices.get("model"),
+        model=choices.get("model"), choices=choices, seed=int(cfg.seed), scored=cfg.system.get("scored", "all"),
+        git_commit=git_commit(), pid=os.getpid(), host=socket.gethostname(),
+    )
+    record.write(run_dir)
     dataset = str(cfg.data.name)
     try:
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
         results, best_val = fit_and_test(cfg, run_dir)
-        record.update(status="ok", metrics={dataset: results}, best_val_ADE=best_val)
-        print(format_metrics(dataset, str(record["label"]), results))
+        record.status, record.metrics, record.best_val_ADE = "ok", {dataset: results}, best_val
+        print(format_metrics(dataset, str(record.label), results))
     except Exception as err:  # a failed sweep job must still leave its record
         user = user_error(err)
+        record.status = "failed"
         if user is not None:
-            record.update(status="failed", error=str(user))
+            record.error = str(user)
             print(f"error: {user}", file=sys.stderr)
             if hc.mode != RunMode.MULTIRUN:
-                write_json_atomic(run_dir / "metrics.json", record)
+                record.write(run_dir)
                 sys.exit(2)
-            return record
-        record.update(status="failed", error=f"{type(err).__name__}: {err}".splitlines()[0])
+            return record.to_json()
+        record.error = f"{type(err).__name__}: {err}".splitlines()[0]
         if hc.mode != RunMode.MULTIRUN:
-            write_json_atomic(run_dir / "metrics.json", record)
+            record.write(run_dir)
             raise
         traceback.print_exc()
     finally:
-        write_json_atomic(run_dir / "metrics.json", record)
-    return record
+        record.write(run_dir)
+    return record.to_json()

@@ -56,8 +56,8 @@ def _trained_run(tmp_path_factory, *extra: str) -> Path:
 
 
 def test_export_matches_checkpoint_and_has_controls(proposed_run, tmp_path):
-    from trajpred.export import export_run
-    from trajpred.inspect_run import find_checkpoint
+    from trajpred.runs.export import export_run
+    from trajpred.runs.load import find_checkpoint
 
     paths = export_run(proposed_run, scenes=2, out=tmp_path / "export", log=lambda *_: None)
     assert paths["pt"].is_file() and paths["json"].is_file()
@@ -90,7 +90,7 @@ def test_export_matches_checkpoint_and_has_controls(proposed_run, tmp_path):
 def test_plot_draws_every_figure_that_applies_to_the_run(proposed_run, capsys):
     import matplotlib.image
 
-    from trajpred.plot import main
+    from trajpred.runs.plot import main
 
     assert main([str(proposed_run), "--scenes", "2"]) == 0
     printed = capsys.readouterr().out.split()
@@ -108,7 +108,7 @@ def test_plot_draws_every_figure_that_applies_to_the_run(proposed_run, capsys):
 def test_run_figures_have_their_axes_and_legends(proposed_run):
     from trajpred.figures import controls, curves, dynamics
     from trajpred.figures.scene import draw_compare, draw_scene
-    from trajpred.inspect_run import first_scenes, load_run, predict_scenes
+    from trajpred.runs.load import first_scenes, load_run, predict_scenes
 
     cfg, dm, system = load_run(proposed_run)
     (_, sample), = first_scenes(dm, 1)
@@ -146,7 +146,7 @@ def test_run_figures_have_their_axes_and_legends(proposed_run):
 
 
 def test_plot_compare_draws_both_runs_side_by_side(proposed_run, default_run, tmp_path, capsys):
-    from trajpred.plot import main
+    from trajpred.runs.plot import main
 
     assert main([str(proposed_run), "--scenes", "1", "--out", str(tmp_path), "--compare", str(default_run)]) == 0
     assert (tmp_path / "compare_scene_000.png").stat().st_size > 1000
@@ -189,8 +189,8 @@ def test_ellipse_axes_by_hand():
 
 
 def test_model_without_interpretability_exports_predictions_only(proposed_run, tmp_path):
-    """A CV baseline run (config + checkpoints/model.pt), made from the proposed run's config."""
-    from trajpred.export import export_run
+    """A CV baseline run (config + checkpoints/last.ckpt), made from the proposed run's config."""
+    from trajpred.runs.export import export_run
     from trajpred.models.baselines.kinematic import ConstantVelocity
 
     cfg = yaml.safe_load((proposed_run / "config.yaml").read_text())
@@ -200,7 +200,8 @@ def test_model_without_interpretability_exports_predictions_only(proposed_run, t
     (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg))
     cv = ConstantVelocity(pred_len=25, dt=0.2)
     cv.noise_cov.mul_(3.0)
-    torch.save(cv.state_dict(), run_dir / "checkpoints" / "model.pt")
+    state = {f"model.{k}": v for k, v in cv.state_dict().items()}  # a Lightning checkpoint of the system
+    torch.save({"state_dict": state}, run_dir / "checkpoints" / "last.ckpt")
 
     lines: list[str] = []
     paths = export_run(run_dir, scenes=1, log=lines.append)
@@ -210,14 +211,14 @@ def test_model_without_interpretability_exports_predictions_only(proposed_run, t
     assert data["matrices"] == {} and not data["has_interpretability"]
     scene = data["scenes"][0]
     assert scene["u"] is None and scene["mean"].shape[1:] == (25, 2)
-    assert torch.allclose(scene["cov"][0], 3.0 * torch.eye(2).expand(25, 2, 2))  # weights came from model.pt
+    assert torch.allclose(scene["cov"][0], 3.0 * torch.eye(2).expand(25, 2, 2))  # weights came from last.ckpt
     assert json.loads(paths["json"].read_text())["matrices"] == {}
 
 
 def test_not_a_run_gives_one_clear_line(proposed_run, tmp_path, capsys):
-    from trajpred.export import main as export_main
-    from trajpred.inspect_run import load_run
-    from trajpred.plot import main as plot_main
+    from trajpred.runs.export import main as export_main
+    from trajpred.runs.load import load_run
+    from trajpred.runs.plot import main as plot_main
 
     with pytest.raises(TrajpredError, match="not a run directory"):
         load_run(tmp_path)
@@ -237,11 +238,12 @@ def test_not_a_run_gives_one_clear_line(proposed_run, tmp_path, capsys):
 def test_rescore_reproduces_the_run_and_keeps_the_old_metrics(proposed_run, tmp_path, capsys):
     import shutil
 
-    from trajpred.rescore import main as rescore_main
+    from trajpred.runs.rescore import main as rescore_main
 
     run_dir = tmp_path / "copy"
     shutil.copytree(proposed_run, run_dir)
     before = json.loads((run_dir / "metrics.json").read_text())
+    assert {"encoder", "decoder", "dynamics"} <= set(before["choices"])  # the parts the proposed model built
     entries = sorted(p.name for p in run_dir.iterdir())
     assert rescore_main([str(run_dir)]) == 0
     after = json.loads((run_dir / "metrics.json").read_text())
@@ -260,7 +262,7 @@ def test_rescore_reproduces_the_run_and_keeps_the_old_metrics(proposed_run, tmp_
 
 
 def test_export_of_the_default_model_gives_its_effective_stable_matrices(default_run, tmp_path):
-    from trajpred.export import export_run
+    from trajpred.runs.export import export_run
 
     paths = export_run(default_run, scenes=1, out=tmp_path / "export", log=lambda *_: None)
     mats = torch.load(paths["pt"], weights_only=True)["matrices"]

@@ -11,7 +11,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from trajpred.errors import TrajpredError
-from trajpred.inspect_run import read_config
+from trajpred.runs.load import read_config
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -36,7 +36,9 @@ def hostile_run(tmp_path: Path, payload: dict, where: str = "model") -> tuple[Pa
 
 
 @pytest.mark.parametrize("target", ["torch.load", "os.system", "builtins.exec", "subprocess.run",
-                                    "trajpred.inspect_run.torch.load", "trajpred.train.subprocess.run"])
+                                    "trajpred.runs.load.torch.load", "trajpred.train.subprocess.run",
+                                    # torch.optim allows optimiser and scheduler classes only
+                                    "torch.optim.adam.torch.load", "torch.optim.swa_utils.AveragedModel"])
 @pytest.mark.parametrize("where", ["model", "data", "system", "model.encoder"])
 def test_run_config_with_foreign_target_is_refused(tmp_path, target, where):
     run_dir, _ = hostile_run(tmp_path, {"_target_": target, "f": "evil.pt"}, where)
@@ -73,7 +75,7 @@ def test_the_payload_runs_when_instantiated_unchecked(tmp_path):
     assert marker.exists()
 
 
-@pytest.mark.parametrize("command", ["trajpred.rescore", "trajpred.export", "trajpred.plot"])
+@pytest.mark.parametrize("command", ["trajpred.runs.rescore", "trajpred.runs.export", "trajpred.runs.plot"])
 def test_clis_refuse_a_hostile_run_without_running_its_payload(tmp_path, command):
     marker = tmp_path / "PAYLOAD_RAN"
     evil = tmp_path / "evil.pt"
@@ -85,3 +87,10 @@ def test_clis_refuse_a_hostile_run_without_running_its_payload(tmp_path, command
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "is not a trajpred class" in proc.stderr and "Traceback" not in proc.stderr
     assert not marker.exists()
+
+
+def test_optimiser_and_scheduler_classes_pass_the_check(tmp_path):
+    from trajpred.runs.load import check_targets
+
+    for target in ("torch.optim.Adam", "torch.optim.AdamW", "torch.optim.lr_scheduler.CosineAnnealingLR"):
+        check_targets({"system": {"optimizer": {"_target_": target, "_partial_": True}}}, path=tmp_path)

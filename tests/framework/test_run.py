@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from support.cli import run_py as run
 from support.synthetic import write_round_recordings
@@ -28,11 +29,20 @@ def test_cv_baseline_run_writes_record_and_matches_hand_computation(raw_round, t
     assert proc.returncode == 0, proc.stderr[-3000:]
     record = json.loads((tmp_path / "cv" / "metrics.json").read_text())
     assert record["status"] == "ok" and record["model"] == "cv" and record["choices"]["data"] == "round"
+    assert not {"encoder", "decoder", "dynamics"} & set(record["choices"])  # parts CV never built
     assert (tmp_path / "cv" / "config.yaml").exists() and (tmp_path / "cv" / ".hydra" / "overrides.yaml").exists()
     metrics = record["metrics"]["round"]
     assert set(metrics) == {"ADE", "FDE", "MR", "APDE", "ANLL", "FNLL"}
     assert all(np.isfinite(v) for v in metrics.values())
     assert "ADE" in proc.stdout and "round" in proc.stdout
+    # One checkpoint format: CV's fitted noise covariance is in a Lightning checkpoint, and rescoring it
+    # reproduces the metrics.
+    assert sorted(p.name for p in (tmp_path / "cv" / "checkpoints").iterdir()) == ["last.ckpt"]
+    state = torch.load(tmp_path / "cv" / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
+    assert bool(state["model.fitted"]) and not torch.equal(state["model.noise_cov"][0], torch.eye(2))
+    from trajpred.runs.rescore import rescore_run
+
+    assert rescore_run(tmp_path / "cv", cache_dir=str(tmp_path / "cache")) == pytest.approx(metrics, rel=1e-6)
 
     # Independent ADE of constant velocity over the test split, in float64.
     from trajpred.data.dataset import ShardDataset

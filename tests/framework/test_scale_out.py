@@ -47,7 +47,7 @@ def test_two_process_ddp_gives_the_test_metrics_of_one_process(raw, tmp_path):
     assert (run_dir / "train_ddp_process_1.log").exists()  # a second process really ran
     ddp = json.loads((run_dir / "metrics.json").read_text())
     assert ddp["status"] == "ok" and ddp["best_val_ADE"] is not None
-    from trajpred.rescore import main as rescore_main
+    from trajpred.runs.rescore import main as rescore_main
 
     assert rescore_main([str(run_dir)]) == 0  # one process, same checkpoint, whole test split
     single = json.loads((run_dir / "metrics.json").read_text())["metrics"]["round"]

@@ -47,10 +47,11 @@ def _rotate(v, angle):
 def test_contract_shapes_and_spd_covariance(same_direction, scene_batch):
     batch = scene_batch(3, seed=5, obs_len=6, pred_len=PRED_LEN)
     assert not bool(batch.obs_mask.all())  # late entries present
-    pred = _model(same_direction=same_direction)(batch)
+    model = _model(same_direction=same_direction)
+    pred = model(batch)
     a = batch.num_nodes
     assert pred.mean.shape == (a, PRED_LEN, 2) and pred.cov.shape == (a, PRED_LEN, 2, 2)
-    assert pred.mode_mean is None and pred.samples is None and pred.loss is None
+    assert pred.mode_mean is None and pred.samples is None and model.loss(pred, batch) is None
     assert torch.isfinite(pred.mean).all() and torch.isfinite(pred.cov).all()
     assert torch.equal(pred.cov, pred.cov.mT)
     assert torch.linalg.eigvalsh(pred.cov).min() > 0

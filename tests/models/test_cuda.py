@@ -51,7 +51,7 @@ def test_h8_training_steps_on_cuda_lower_the_loss():
     losses = []
     for _ in range(20):
         opt.zero_grad()
-        loss = _loss(net(batch), batch)
+        loss = _loss(net, net(batch), batch)
         loss.backward()
         opt.step()
         losses.append(loss.item())

@@ -57,7 +57,7 @@ def test_proposed_model_dense_and_edge_list_decoders_agree():
     for dense in (True, False):
         net.decoder.dense_attention = dense
         pred = net(batch)
-        loss = _loss(pred, batch)
+        loss = _loss(net, pred, batch)
         results.append((pred, torch.autograd.grad(loss, [p for p in net.parameters()], allow_unused=True)))
     (p1, g1), (p2, g2) = results
     torch.testing.assert_close(p1.mean, p2.mean, atol=1e-10, rtol=1e-10)

@@ -24,7 +24,7 @@ def test_contract_shapes_point_predictor(scene_batch):
     for model in (_model(), _model(decoder_layers=1), GNNRNN(pred_len=PRED_LEN, dt=0.2).eval()):
         pred = model(batch)
         assert pred.mean.shape == (a, PRED_LEN, 2) and torch.isfinite(pred.mean).all()
-        assert pred.cov is None and pred.mode_mean is None and pred.samples is None and pred.loss is None
+        assert pred.cov is None and pred.mode_mean is None and pred.samples is None and model.loss(pred, batch) is None
 
 
 def test_paper_code_default_sizes():

@@ -88,7 +88,32 @@ def test_prediction_loss_dispatch():
     uni = Prediction(mean=pred.mean, cov=pred.cov)
     assert torch.equal(prediction_loss(uni, target, mask, warmup=True), masked_mse(uni, target, mask))
     assert torch.equal(prediction_loss(uni, target, mask, warmup=False), masked_gaussian_nll(uni, target, mask))
-    own = Prediction(mean=pred.mean, loss=torch.tensor(1.5))
-    assert prediction_loss(own, target, mask, warmup=False).item() == 1.5
     with pytest.raises(ValueError, match="mode_mean"):
         masked_wta(uni, target, mask)
+
+
+def test_model_loss_takes_the_models_own_objective_else_the_house_one():
+    from torch import nn
+    from torch_geometric.data import Data
+
+    from trajpred.contract import TrajectoryModel
+    from trajpred.models.losses import model_loss
+
+    pred, target, mask = _modes(seed=7)
+    batch = Data(y=target, fut_mask=mask)
+
+    class Own(TrajectoryModel):
+        def forward(self, batch):
+            return pred
+
+        def loss(self, pred, batch):
+            return torch.tensor(1.5)
+
+    class House(Own):
+        def loss(self, pred, batch):
+            return None
+
+    assert model_loss(Own(), pred, batch, warmup=False).item() == 1.5
+    house = masked_mixture_nll(pred, target, mask)
+    assert torch.equal(model_loss(House(), pred, batch, warmup=False), house)
+    assert torch.equal(model_loss(nn.Identity(), pred, batch, warmup=False), house)  # any module: the house's

@@ -14,7 +14,7 @@ from trajpred.models.baselines.trajectron_parts import (
     single_integrator_step,
     unicycle_step,
 )
-from trajpred.models.losses import prediction_loss
+from trajpred.models.losses import model_loss
 
 PRED_LEN = 6
 K = 25
@@ -48,7 +48,7 @@ def test_eval_output_follows_the_contract(scene_batch):
     assert pred.mean.shape == (a, PRED_LEN, 2) and pred.cov.shape == (a, PRED_LEN, 2, 2)
     assert pred.mode_mean.shape == (a, K, PRED_LEN, 2) and pred.mode_cov.shape == (a, K, PRED_LEN, 2, 2)
     assert pred.mode_prob.shape == (a, K) and pred.samples.shape == (a, 7, PRED_LEN, 2)
-    assert pred.loss is None
+    assert model.loss(pred, batch) is None  # no posterior in eval mode: the house objective scores validation
     for v in _fields(pred).values():
         assert torch.isfinite(v).all()
     torch.testing.assert_close(pred.mode_prob.sum(1), torch.ones(a))
@@ -65,12 +65,14 @@ def test_training_mode_loss_is_finite_and_differentiable(latent, scene_batch):
     batch.y[0, 3:] = float("nan")  # its missing future must not be read
     model = _model(train_latent=latent).train()
     pred = _run(model, batch)
-    assert pred.loss.dim() == 0 and torch.isfinite(pred.loss)
+    loss = model.loss(pred, batch)
+    assert loss.dim() == 0 and torch.isfinite(loss)
     assert pred.mean.shape == (batch.num_nodes, PRED_LEN, 2) and pred.samples is None
     assert (pred.mode_mean is not None) == (latent == "exact")
     torch.testing.assert_close(pred.extras["q"].sum(1), torch.ones(batch.num_nodes))
-    assert prediction_loss(pred, batch.y, batch.fut_mask, warmup=True) is pred.loss
-    pred.loss.backward()
+    assert model_loss(model, pred, batch, warmup=True) is not None
+    torch.testing.assert_close(model_loss(model, pred, batch, warmup=True), loss, rtol=0, atol=0)
+    loss.backward()
     grads = [p.grad for p in model.parameters() if p.grad is not None]
     assert grads and all(torch.isfinite(g).all() for g in grads)
     assert model.q_z.weight.grad.abs().sum() > 0  # the posterior is trained

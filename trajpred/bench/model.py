@@ -213,11 +213,11 @@ def _hooks_supported(net: torch.nn.Module, batch) -> bool:
     return True
 
 
-def _loss(pred, batch) -> torch.Tensor:
+def _loss(net, pred, batch) -> torch.Tensor:
     """The training loss of :class:`~trajpred.lit.system.PredictionSystem` after its warm-up epochs."""
-    from trajpred.models.losses import prediction_loss
+    from trajpred.models.losses import model_loss
 
-    return prediction_loss(pred, batch.y, batch.fut_mask, warmup=False)
+    return model_loss(net, pred, batch, warmup=False)
 
 
 def model_overrides(sizes: Sizes, model: str) -> tuple[str, ...]:
@@ -235,7 +235,7 @@ def make_train_step(net: torch.nn.Module, batch, params: list, *, name: str, syn
 
     def train_step() -> None:
         opt.zero_grad(set_to_none=True)
-        loss = _loss(net(batch), batch)
+        loss = _loss(net, net(batch), batch)
         if not torch.isfinite(loss):
             raise RuntimeError(f"{name}: non-finite loss {loss.item()} on the synthetic batch")
         loss.backward()

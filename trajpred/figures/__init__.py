@@ -10,6 +10,6 @@
 - :mod:`~trajpred.figures.bars`: a Table 1 / Table 2 as grouped bars.
 
 :func:`~trajpred.figures.output.save_figure` writes each as PNG (screens)
-and PDF (papers), atomically. ``python -m trajpred.plot RUN`` draws all that
+and PDF (papers), atomically. ``python -m trajpred.runs.plot RUN`` draws all that
 apply to a run.
 """

@@ -12,7 +12,7 @@ from torch import Tensor, nn
 from trajpred.contract import Prediction
 from trajpred.errors import ConfigError, TrajpredError
 from trajpred.metrics import NLL_METRICS, paper_metrics
-from trajpred.models.losses import masked_displacement, masked_huber, masked_mse, prediction_loss
+from trajpred.models.losses import masked_displacement, masked_huber, masked_mse, model_loss
 
 WARMUP_LOSSES = {"mse": masked_mse, "huber": masked_huber, "l2": masked_displacement}
 
@@ -25,7 +25,7 @@ class PredictionSystem(L.LightningModule):
     multi-modal model) during ``warmup_epochs`` (MTP-GO's warm-up), then the
     masked Gaussian (mixture) NLL of the ground-truth positions, plus
     ``point_weight`` times the point loss; a model without covariance keeps
-    the point loss, a model with its own objective (``Prediction.loss``) uses that. Loss covers
+    the point loss, a model with its own objective (``TrajectoryModel.loss``) uses that. Loss covers
     every agent with a valid future; metrics score ``scored`` agents. ANLL/FNLL
     use ``Prediction.samples`` (a kernel density estimate) when a model gives
     them, else the Gaussian mixture of a multi-modal model (``mode_cov``; the
@@ -95,8 +95,8 @@ class PredictionSystem(L.LightningModule):
 
     def _loss(self, pred: Prediction, batch) -> Tensor:
         warmup = self.current_epoch < self.warmup_epochs
-        return prediction_loss(pred, batch.y, batch.fut_mask, warmup=warmup, point_loss=self.warmup_loss,
-                               point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean)
+        return model_loss(self.model, pred, batch, warmup=warmup, point_loss=self.warmup_loss,
+                          point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)
@@ -144,6 +144,8 @@ class PredictionSystem(L.LightningModule):
         self.test_results = self._epoch_end("test")
 
     def configure_optimizers(self):
+        if not self.trainable:
+            return None  # CV, CA: fitted offline (FitOffline), nothing to optimise
         optimizer = self.optimizer(self.model.parameters())
         if self.scheduler is None:
             return optimizer

@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from trajpred.distributions import gaussian_nll_2d
-from trajpred.contract import Prediction
+from trajpred.contract import Prediction, TrajectoryModel
 
 
 def _mean_valid(values: Tensor) -> Tensor:
@@ -182,7 +182,6 @@ def prediction_loss(
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
-    - ``pred.loss`` set (the model's own objective, e.g. a CVAE's ELBO): that.
     - multi-modal (``mode_mean``/``mode_prob``): :func:`masked_wta` during the
       warm-up or without ``mode_cov``, else :func:`masked_mixture_nll`
       (MTP-GO's schedule and objective).
@@ -204,8 +203,6 @@ def prediction_loss(
             loss's minimiser, is cut (cf. Seitzer et al., "On the Pitfalls of
             Heteroscedastic Uncertainty Estimation", 2022).
     """
-    if pred.loss is not None:
-        return pred.loss
     if pred.mode_mean is not None:
         if warmup or pred.mode_cov is None:
             return masked_wta(pred, target, mask)
@@ -215,3 +212,17 @@ def prediction_loss(
     nll = masked_gaussian_nll(pred if nll_trains_mean else dataclasses.replace(pred, mean=pred.mean.detach()),
                               target, mask)
     return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll
+
+
+def model_loss(model, pred: Prediction, batch, **objective) -> Tensor:
+    """The training loss of ``model``'s prediction ``pred`` of ``batch``.
+
+    The model's own objective (:meth:`~trajpred.contract.TrajectoryModel.loss`)
+    when it has one, else :func:`prediction_loss` of the ground truth with
+    ``objective`` (``warmup``, ``point_loss``, ...). One function for the
+    Lightning system and the benchmarks, so both train the same objective.
+    """
+    own = model.loss(pred, batch) if isinstance(model, TrajectoryModel) else None
+    if own is not None:
+        return own
+    return prediction_loss(pred, batch.y, batch.fut_mask, **objective)

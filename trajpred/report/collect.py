@@ -11,7 +11,6 @@ run, and must never silently drop it either.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -19,12 +18,9 @@ from typing import Any, Optional, Sequence
 
 import pandas as pd
 
-from trajpred.ownership import owner_is_gone
 from trajpred.metric_names import METRICS
-
-METRICS_FILE = "metrics.json"
-STATUSES = ("ok", "failed", "running")
-SWITCH_FIELDS = ("encoder", "decoder", "dynamics")
+from trajpred.registry import PART_GROUPS as SWITCH_FIELDS
+from trajpred.runs.record import METRICS_FILE, RunRecord
 
 #: Columns of :func:`collect_runs`, in order.
 COLUMNS: tuple[str, ...] = (
@@ -35,10 +31,6 @@ COLUMNS: tuple[str, ...] = (
 # When one (table, row, dataset, seed) has several runs, the sweep must treat it
 # as done if any of them finished; a later failure must not undo a success.
 _STATUS_RANK = {"failed": 0, "running": 1, "ok": 2}
-
-
-class _Malformed(ValueError):
-    """The metrics.json breaks the contract; the message says how."""
 
 
 def find_metrics_files(roots: Sequence[Path | str]) -> list[Path]:
@@ -67,77 +59,12 @@ def find_metrics_files(roots: Sequence[Path | str]) -> list[Path]:
     return sorted(found)
 
 
-def _one_line(text: Any) -> str:
-    """Collapse a message to one line (footnotes and terminals need one)."""
-    return " ".join(str(text).split())
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    """Parse ``path`` as a JSON object, or raise :class:`_Malformed`."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise _Malformed("metrics.json is not UTF-8 text") from None
-    except OSError as err:
-        raise _Malformed(f"unreadable metrics.json: {err.strerror or err}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise _Malformed(
-            f"corrupt metrics.json: {err.msg} (line {err.lineno}, column {err.colno})"
-        ) from None
-    if not isinstance(doc, dict):
-        raise _Malformed(f"metrics.json holds a JSON {type(doc).__name__}, not an object")
-    return doc
-
-
-def _opt_str(doc: dict[str, Any], key: str) -> Optional[str]:
-    """``doc[key]`` as a string, ``None`` when missing or null."""
-    value = doc.get(key)
-    return None if value is None else str(value)
-
-
-def _seed(value: Any) -> Optional[int]:
-    """The seed as an int; ``None`` when absent or not an integer."""
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float) and value.is_integer():
-        return int(value)
-    return None
-
-
-def _metric_value(dataset: str, name: str, value: Any) -> float:
-    """One metric as a float (NaN when null), or raise :class:`_Malformed`."""
-    if value is None:
-        return math.nan
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Malformed(f"metrics.{dataset}.{name} is {value!r}, not a number or null")
-    return float(value)
-
-
-def _metrics_table(doc: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """``doc["metrics"]`` validated: dataset -> metric -> float (NaN = missing)."""
-    raw = doc.get("metrics")
-    if raw is None:
-        return {}
-    if not isinstance(raw, dict):
-        raise _Malformed("'metrics' is not an object of dataset -> metrics")
-    table: dict[str, dict[str, float]] = {}
-    for dataset, values in raw.items():
-        if not isinstance(values, dict):
-            raise _Malformed(f"metrics.{dataset} is not an object of metric -> value")
-        # Unknown metric names are ignored: the trainer may log extras.
-        table[str(dataset)] = {m: _metric_value(dataset, m, values.get(m)) for m in METRICS}
-    return table
-
-
 def parse_run(path: Path) -> list[dict[str, Any]]:
     """Records (one per dataset) for the run whose ``metrics.json`` is ``path``.
 
-    Never raises for a bad file: it yields one ``failed`` record carrying the
-    reason and whatever identifying fields could be read.
+    Never raises for a bad file (see :meth:`~trajpred.runs.record.RunRecord.read`):
+    it yields one ``failed`` record carrying the reason and whatever
+    identifying fields could be read.
     """
     base: dict[str, Any] = {col: None for col in COLUMNS}
     base["run_dir"] = str(path.parent)
@@ -145,46 +72,18 @@ def parse_run(path: Path) -> list[dict[str, Any]]:
         base["mtime"] = path.stat().st_mtime
     except OSError:
         pass
-    base.update({m: math.nan for m in METRICS})
-    try:
-        doc = _read_json(path)
-    except _Malformed as err:
-        return [{**base, "status": "failed", "error": _one_line(err)}]
-
-    choices = doc.get("choices") if isinstance(doc.get("choices"), dict) else {}
+    record = RunRecord.read(path)
     base.update(
-        table=_opt_str(doc, "table"),
-        row=_opt_str(doc, "row"),
-        label=_opt_str(doc, "label"),
-        model=_opt_str(doc, "model") or _opt_str(choices, "model"),
-        seed=_seed(doc.get("seed")),
-        scored=_opt_str(doc, "scored"),
-        git_commit=_opt_str(doc, "git_commit"),
-        **{field: _opt_str(choices, field) for field in SWITCH_FIELDS},
+        status=record.status, error=record.error, table=record.table, row=record.row, label=record.label,
+        model=record.model, seed=record.seed, scored=record.scored, git_commit=record.git_commit,
+        **{f: record.choices.get(f) for f in SWITCH_FIELDS},
     )
-    status = doc.get("status")
-    error = doc.get("error")
-    if status not in STATUSES:
-        status, error = "failed", f"unknown status {status!r} in metrics.json"
-    elif status == "running" and owner_is_gone(doc.get("pid"), doc.get("host")):
-        status, error = "failed", f"killed: its process {doc.get('pid')} on {doc.get('host')} is gone"
-    try:
-        metrics = _metrics_table(doc)
-    except _Malformed as err:
-        status, error, metrics = "failed", f"malformed metrics.json: {err}", {}
-    if status == "ok" and not metrics:
-        status, error = "failed", "status is 'ok' but metrics.json has no metrics"
-    if status == "failed":
-        error = _one_line(error) if error else "failed (no error message recorded)"
-    else:
-        error = None
-    base.update(status=status, error=error)
-
-    if not metrics:
+    if not record.metrics:
         # No per-dataset numbers (failed or still running): fall back on the
         # configured data set so the run still lands in the right block.
-        return [{**base, "dataset": _opt_str(choices, "data")}]
-    return [{**base, "dataset": ds, **values} for ds, values in metrics.items()]
+        return [{**base, "dataset": record.choices.get("data"), **{m: math.nan for m in METRICS}}]
+    return [{**base, "dataset": ds, **{m: math.nan if v is None else v for m, v in values.items()}}
+            for ds, values in record.metrics.items()]
 
 
 def collect_runs(roots: Sequence[Path | str]) -> pd.DataFrame:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Mapping, Optional
 
 from trajpred.metric_names import METRICS
+from trajpred.registry import PART_GROUPS
 from trajpred.registry import rows as registry_rows
 
 Row = tuple[Optional[float], ...]  # one value per METRICS entry
@@ -100,7 +101,7 @@ TABLE1_ROWS: dict[str, str] = {
 }
 #: Table 2 rows: row key -> the encoder/decoder/dynamics choices of its experiment file (conf/experiment/H*.yaml).
 TABLE2_ROWS: dict[str, dict[str, str]] = {
-    key: {group: row.choices[group] for group in ("encoder", "decoder", "dynamics")}
+    key: {group: row.choices[group] for group in PART_GROUPS}
     for key, row in registry_rows("table2").items()
 }
 

@@ -52,7 +52,7 @@ class Trajectron(TrajectoryModel):
       integrator (velocity) for pedestrians; the position covariance is
       propagated through the linearised dynamics,
       ``P' = F_s P F_s^T + F_u Sigma_u F_u^T``.
-    * **Loss** (training mode, ``Prediction.loss``):
+    * **Loss** (training mode, :meth:`loss`):
       ``-(E_q[log p(y|x,z)] - beta KL(q||p) + alpha I(x;z))`` per valid point,
       with ``log p(y_t|x,z)`` clamped at 6 nats, the batch-mean KL floored at
       ``kl_min`` (free bits), ``beta`` sigmoid-annealed 0 -> 100 over the
@@ -453,6 +453,14 @@ class Trajectron(TrajectoryModel):
         elbo = expected.mean() - self.kl_weight() * kl + self.info_weight * info
         return -elbo / steps_per_agent
 
+    def loss(self, pred: Prediction, batch) -> Tensor | None:
+        """The negative ELBO (:meth:`elbo_loss`) of a training-mode prediction; ``None`` in eval mode
+        (no posterior: the house objective, the mixture NLL, scores validation)."""
+        e = pred.extras or {}
+        if "log_q" not in e:
+            return None
+        return self.elbo_loss(batch, e["elbo_mean"], e["elbo_cov"], e["elbo_weight"], e["log_p"], e["log_q"])
+
     def forward(self, batch) -> Prediction:
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
         check_current_state(batch.obs_mask)
@@ -477,7 +485,8 @@ class Trajectron(TrajectoryModel):
             mean, cov, _ = self.decode(x_enc, present, batch, z[:, None])
             weight = torch.ones_like(log_q[:, :1])
             pred = Prediction(mean=mean[:, 0] + p_last[:, 0], cov=cov[:, 0])
-        pred.loss = self.elbo_loss(batch, mean, cov, weight, log_p, log_q)
-        pred.extras = {"q": log_q.exp()}
+        # What the ELBO needs beyond the prediction (see loss); never scored.
+        pred.extras = {"q": log_q.exp(), "elbo_mean": mean, "elbo_cov": cov, "elbo_weight": weight,
+                       "log_p": log_p, "log_q": log_q}
         self.train_steps += 1
         return pred

@@ -1,6 +1,6 @@
 """Draw a finished run's figures, or a sweep's training curves, as PNG + PDF.
 
-``python -m trajpred.plot RUN [--scenes N] [--out DIR] [--every K] [--ellipse {2sigma,95}] [--compare RUN2 ...]``
+``python -m trajpred.runs.plot RUN [--scenes N] [--out DIR] [--every K] [--ellipse {2sigma,95}] [--compare RUN2 ...]``
 
 For a run directory, everything that applies to its model:
 
@@ -28,7 +28,8 @@ from trajpred.errors import TrajpredError
 from trajpred.figures import controls, curves, dynamics
 from trajpred.figures.output import save_figure
 from trajpred.figures.scene import ELLIPSE_SCALES, draw_compare, draw_scene, target_score
-from trajpred.inspect_run import first_scenes, load_run, model_label, predict_scenes, read_record, scene_meta
+from trajpred.runs.record import RunRecord
+from trajpred.runs.load import first_scenes, load_run, model_label, predict_scenes, scene_meta
 
 
 def _scene_title(cfg, label: str, datamodule, sample, index: int, pred=None) -> str:
@@ -56,7 +57,7 @@ def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = N
         return save_figure(curves.draw_sweep_curves(runs, title=f"sweep {run_dir.name}: validation ADE per epoch"),
                            out_dir / "sweep_curves", log=log)
     cfg, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
-    label = model_label(cfg, read_record(run_dir))
+    label = model_label(cfg, RunRecord.read(run_dir))
     dt = 1.0 / float(cfg.data.sample_rate)
     paths: list[Path] = []
     chosen = first_scenes(datamodule, scenes)
@@ -100,7 +101,7 @@ def _compare(cfg, label, datamodule, chosen, preds, others, out_dir: Path, *, ev
             if other_cfg.data.get(key) != cfg.data.get(key):
                 raise TrajpredError(f"--compare {other}: data.{key}={other_cfg.data.get(key)} differs from "
                                     f"{cfg.data.get(key)} of the first run; compared runs must share the dataset")
-        other_label = model_label(other_cfg, read_record(other))
+        other_label = model_label(other_cfg, RunRecord.read(other))
         while other_label in by_model:
             other_label += "'"
         by_model[other_label] = predict_scenes(other_system, [s for _, s in chosen])
@@ -113,7 +114,7 @@ def _compare(cfg, label, datamodule, chosen, preds, others, out_dir: Path, *, ev
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m trajpred.plot", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m trajpred.runs.plot", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", help="a run directory written by run.py, or a sweep directory")
     parser.add_argument("--scenes", type=int, default=4, help="first N test scenes (default 4)")
     parser.add_argument("--out", default=None, help="output directory (default <run_dir>/plots)")

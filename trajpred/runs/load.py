@@ -4,13 +4,13 @@ A run directory (see :mod:`trajpred.train`) holds ``config.yaml`` (the resolved
 config) and ``checkpoints/``. :func:`load_run` rebuilds the datamodule, the
 model and the :class:`~trajpred.lit.system.PredictionSystem` from the config
 with ``hydra.utils.instantiate`` and loads the weights of the best checkpoint
-(``best-*.ckpt``; else ``last.ckpt``; ``model.pt`` for untrained baselines).
+(``best-*.ckpt``; else ``last.ckpt``, the one checkpoint of a fitted CV/CA).
 
 Only the splits asked for are loaded (default: test), so inspecting a run on a
 large dataset does not read the training shards. If the preprocessed cache is
 already there with the run's protocol, the raw recordings are not needed.
 
-Used by ``python -m trajpred.export`` and ``python -m trajpred.plot``.
+Used by ``python -m trajpred.runs.export`` and ``python -m trajpred.runs.plot``.
 """
 from __future__ import annotations
 
@@ -30,9 +30,9 @@ from torch_geometric.data import Batch, Data
 
 from trajpred import REPO_ROOT
 import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
-from trajpred.atomic import write_atomic  # noqa: F401  (re-exported for export/plot)
 from trajpred.errors import TrajpredError
 from trajpred.contract import Prediction
+from trajpred.runs.record import RunRecord
 
 
 
@@ -63,7 +63,7 @@ def read_config(run_dir: str | Path) -> DictConfig:
     return cfg
 
 
-#: Classes outside ``trajpred`` that a run config may name as ``_target_``.
+#: Classes outside ``trajpred`` and ``torch.optim`` that a run config may name as ``_target_``.
 ALLOWED_TARGETS = frozenset({
     "lightning.pytorch.Trainer",
     "lightning.pytorch.loggers.CSVLogger",
@@ -82,7 +82,9 @@ def check_targets(node, *, path: Path, key: str = "") -> None:
     in it would run code when the run is rebuilt. The name is resolved
     without calling it, and must be a class defined in a ``trajpred`` module
     (``trajpred.x.torch.load`` reaches a function through an attribute, and is
-    refused) or one of the few Lightning classes the configs use.
+    refused), a ``torch.optim`` optimiser or learning-rate scheduler class
+    (the optimizer/scheduler groups), or one of the few Lightning classes the
+    configs use.
     """
     if isinstance(node, dict):
         for k, v in node.items():
@@ -99,32 +101,26 @@ def check_targets(node, *, path: Path, key: str = "") -> None:
 
 
 def _check_target(target, *, path: Path, key: str) -> None:
-
     name = str(target)
     if name in ALLOWED_TARGETS:
         return
     refused = TrajpredError(f"{path}: {key}={name!r} is not a trajpred class; a run config may only build "
-                            "trajpred classes and Lightning's Trainer and loggers")
-    if not name.startswith("trajpred."):
+                            "trajpred classes, torch optimisers and schedulers, and Lightning's Trainer and loggers")
+    package = name.split(".", 1)[0]
+    if not (name.startswith("trajpred.") or name.startswith("torch.optim.")):
         raise refused
     try:
         obj = get_object(name)
     except Exception:
         raise refused from None
-    if not (inspect.isclass(obj) and obj.__module__.startswith("trajpred.") and obj.__qualname__ == name.rsplit(".", 1)[1]):
+    if not (inspect.isclass(obj) and obj.__module__.startswith(package + ".") and obj.__qualname__ == name.rsplit(".", 1)[1]):
+        raise refused
+    if package == "torch" and not issubclass(obj, (torch.optim.Optimizer, torch.optim.lr_scheduler.LRScheduler)):
         raise refused
 
 
-def read_record(run_dir: str | Path) -> dict:
-    """``metrics.json`` of a run, or ``{}`` if it is missing or unreadable."""
-    try:
-        return json.loads((Path(run_dir) / "metrics.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return {}
-
-
 def find_checkpoint(run_dir: str | Path) -> Path:
-    """The weights to load: the best Lightning checkpoint, else ``last.ckpt``, else ``model.pt``.
+    """The weights to load: the best Lightning checkpoint, else ``last.ckpt`` (a fitted CV/CA's only one).
 
     With several ``best-*.ckpt`` (a resumed run), the one ``last.ckpt`` names as
     best wins, else the newest.
@@ -138,10 +134,9 @@ def find_checkpoint(run_dir: str | Path) -> Path:
         if named is not None and named in best:
             return named
         return max(best, key=lambda p: p.stat().st_mtime)
-    for name in ("last.ckpt", "model.pt"):
-        if (ckpt_dir / name).is_file():
-            return ckpt_dir / name
-    raise TrajpredError(f"{run_dir}: run has no checkpoint (expected checkpoints/best-*.ckpt, last.ckpt or model.pt; "
+    if (ckpt_dir / "last.ckpt").is_file():
+        return ckpt_dir / "last.ckpt"
+    raise TrajpredError(f"{run_dir}: run has no checkpoint (expected checkpoints/best-*.ckpt or last.ckpt; "
                         "did the run finish?)")
 
 
@@ -234,11 +229,11 @@ def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_di
 
     system = _instantiate(cfg.system, model=_instantiate(cfg.model))
     state = _load_state(ckpt)
-    # A Lightning checkpoint holds the whole system; model.pt (untrained baselines) the model's state_dict.
-    target, weights = (system, state["state_dict"]) if "state_dict" in state else (system.model, state)
+    if not isinstance(state.get("state_dict"), dict):
+        raise TrajpredError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
     where = f"{ckpt}: weights do not fit the model built from {run_dir / 'config.yaml'}"
     try:
-        result = target.load_state_dict(weights, strict=False)
+        result = system.load_state_dict(state["state_dict"], strict=False)
     except RuntimeError as err:
         lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
         detail = next((ln for ln in lines if "size mismatch" in ln), lines[-1] if lines else type(err).__name__)
@@ -310,9 +305,9 @@ def scene_meta(datamodule, sample: Data, index: int, split: str = "test") -> dic
     }
 
 
-def model_label(cfg: DictConfig, record: dict) -> str:
+def model_label(cfg: DictConfig, record: RunRecord) -> str:
     """A short model name: the run's registry label, else its model choice, else the class name."""
-    label = record.get("label") or record.get("model")
+    label = record.label or record.model
     if label:
         return str(label)
     return str(cfg.model.get("_target_", "model")).rsplit(".", 1)[-1]

@@ -1,10 +1,10 @@
 """Score finished runs again from their checkpoints, without training.
 
-``python -m trajpred.rescore RUN_DIR [RUN_DIR ...] [--cache-dir DIR]``
+``python -m trajpred.runs.rescore RUN_DIR [RUN_DIR ...] [--cache-dir DIR]``
 
 For each run directory written by ``run.py`` (or a sweep), rebuilds the model
 and system from its ``config.yaml``, loads its best checkpoint
-(:func:`~trajpred.inspect_run.load_run`), runs the test split through
+(:func:`~trajpred.runs.load.load_run`), runs the test split through
 Lightning and replaces the run's test metrics in ``metrics.json`` (written
 atomically; the previous metrics and the commit that rescored them are kept
 under ``rescored``). Use it after a metric changes, so tables need no retraining.
@@ -17,18 +17,19 @@ from pathlib import Path
 
 import lightning as L
 
-from trajpred.atomic import write_json_atomic
 from trajpred.errors import TrajpredError
-from trajpred.inspect_run import load_run, read_record
+from trajpred.runs.load import load_run
+from trajpred.runs.record import METRICS_FILE, RunRecord
 from trajpred.train import format_metrics, git_commit
 
 
 def rescore_run(run_dir: str | Path, *, cache_dir: str | None = None) -> dict[str, float | None]:
     """Test ``run_dir``'s checkpoint again and update its ``metrics.json``; returns the new metrics."""
     run_dir = Path(run_dir)
-    record = read_record(run_dir)
-    if record.get("status") != "ok":
-        raise TrajpredError(f"{run_dir / 'metrics.json'}: status {record.get('status')!r}; only finished runs can be rescored")
+    record = RunRecord.read(run_dir)
+    if not record.ok:
+        reason = f" ({record.error})" if record.error else ""
+        raise TrajpredError(f"{run_dir / METRICS_FILE}: status {record.status!r}{reason}; only finished runs can be rescored")
     cfg, datamodule, system = load_run(run_dir, splits=("test",), cache_dir=cache_dir)
     # The run's own test protocol (e.g. a smoke run's limit_test_batches), on the CPU.
     trainer = L.Trainer(accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
@@ -36,15 +37,14 @@ def rescore_run(run_dir: str | Path, *, cache_dir: str | None = None) -> dict[st
     trainer.test(system, dataloaders=datamodule.test_dataloader(), verbose=False)
     results = dict(system.test_results)
     dataset = str(cfg.data.name)
-    previous = record.get("metrics", {})
-    record["rescored"] = {"git_commit": git_commit(), "previous_metrics": previous}
-    record["metrics"] = {dataset: results}
-    write_json_atomic(run_dir / "metrics.json", record)
+    record.rescored = {"git_commit": git_commit(), "previous_metrics": record.metrics}
+    record.metrics = {dataset: results}
+    record.write(run_dir)
     return results
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m trajpred.rescore", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m trajpred.runs.rescore", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dirs", nargs="+", help="run directories written by run.py")
     parser.add_argument("--cache-dir", default=None, help="override the runs' data.cache_dir")
     args = parser.parse_args(argv)
@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             failed += 1
             continue
-        record = read_record(run_dir)
-        print(f"{run_dir}\n{format_metrics(next(iter(record['metrics'])), str(record.get('label')), results)}")
+        record = RunRecord.read(run_dir)
+        print(f"{run_dir}\n{format_metrics(next(iter(record.metrics)), str(record.label), results)}")
     return 2 if failed else 0
 
 

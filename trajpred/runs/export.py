@@ -1,6 +1,6 @@
 """Export what a trained model learned and inferred, for inspection outside the framework.
 
-``python -m trajpred.export <run_dir> [--scenes N] [--out DIR]``
+``python -m trajpred.runs.export <run_dir> [--scenes N] [--out DIR]``
 
 Writes into ``DIR`` (default ``<run_dir>/export``), each file atomically:
 
@@ -37,8 +37,10 @@ from torch import Tensor
 
 from trajpred.data.recording import AGENT_CLASSES
 from trajpred.errors import TrajpredError
-from trajpred.inspect_run import (find_checkpoint, first_scenes, load_run, model_label, predict_scenes, read_record,
-                                  scene_meta, write_atomic)
+from trajpred.atomic import write_atomic
+from trajpred.runs.record import RunRecord
+from trajpred.runs.load import (find_checkpoint, first_scenes, load_run, model_label, predict_scenes,
+                                  scene_meta)
 
 FORMAT = "trajpred.export/1"
 
@@ -113,7 +115,7 @@ def export_run(run_dir: str | Path, *, scenes: int = 8, out: str | Path | None =
     run_dir = Path(run_dir)
     cfg, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
     ckpt = find_checkpoint(run_dir)
-    record = read_record(run_dir)
+    record = RunRecord.read(run_dir)
     out_dir = Path(out) if out is not None else run_dir / "export"
     model = system.model
     matrices = matrices_of(model)
@@ -161,7 +163,7 @@ def export_run(run_dir: str | Path, *, scenes: int = 8, out: str | Path | None =
         "pred_len": int(cfg.data.pred_len),
     }
     payload = {**common, "matrices": matrices or {}, "scenes": tensors_scenes}
-    summary = {**common, "status": record.get("status"), "metrics": record.get("metrics"),
+    summary = {**common, "status": record.status, "metrics": record.metrics,
                "tensors": "interpretability.pt", "num_scenes": len(json_scenes),
                "matrices": {k: matrix_summary(k, v) for k, v in (matrices or {}).items()},
                "scenes": json_scenes}
@@ -176,7 +178,7 @@ def export_run(run_dir: str | Path, *, scenes: int = 8, out: str | Path | None =
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m trajpred.export", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m trajpred.runs.export", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", help="a run directory written by run.py")
     parser.add_argument("--scenes", type=int, default=8, help="first N test scenes (default 8)")
     parser.add_argument("--out", default=None, help="output directory (default <run_dir>/export)")
