@@ -31,6 +31,7 @@ from trajpred import REPO_ROOT
 from trajpred.errors import TrajpredError, user_error
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
+from trajpred.text_table import aligned
 from trajpred.ownership import exclusive
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
@@ -52,9 +53,10 @@ def git_commit() -> str | None:
 
 
 def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -> str:
-    head = f"{'dataset':<14}{'model':<22}" + "".join(f"{m:>9}" for m in METRICS)
-    cells = "".join(f"{'—':>9}" if results.get(m) is None else f"{results[m]:>9.3f}" for m in METRICS)
-    return f"{head}\n{dataset:<14}{label:<22}{cells}"
+    """One run's test metrics as a one-row table (``—``: not available, e.g. a point predictor's NLL)."""
+    cells = ["—" if results.get(m) is None else f"{results[m]:.3f}" for m in METRICS]
+    return "\n".join(aligned(["dataset", "model", *METRICS], [[dataset, label, *cells]],
+                              [False, False, *(True for _ in METRICS)]))
 
 
 def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None], float | None]:

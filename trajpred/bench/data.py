@@ -45,7 +45,7 @@ from omegaconf import OmegaConf
 
 from trajpred.atomic import write_json_atomic
 from trajpred.bench import CONF, machine_info, machine_line
-from trajpred.bench.table import Column, render
+from trajpred.text_table import Column, render
 from trajpred.data.preprocess import downsample_factor, preprocess_recording, scene_centre
 from trajpred.data.protocol import Protocol
 from trajpred.data.recording import AGENT_CLASSES, Recording

@@ -60,7 +60,7 @@ import torch
 
 from trajpred.atomic import write_json_atomic
 from trajpred.bench import CONF, PeakRSS, machine_info, machine_line, median_time
-from trajpred.bench.table import Column, render
+from trajpred.text_table import Column, render
 from trajpred.report.paper import TABLE1_ROWS
 
 ENCODERS = ("mixed", "single")

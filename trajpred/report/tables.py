@@ -32,6 +32,7 @@ from typing import Any, Iterable, Optional, Sequence
 import pandas as pd
 
 from trajpred.metric_names import METRICS
+from trajpred.text_table import aligned
 from trajpred.report.paper import (
     TABLE2_ROWS,
     TABLE2_SWITCHES,
@@ -487,19 +488,12 @@ def render_markdown(table: Table) -> str:
 def render_terminal(table: Table) -> str:
     """Plain aligned text for a terminal; best values carry a trailing ``*``."""
     header = _header(table)
+    n_left = 1 + len(table.switch_columns)
+    right = [n_left <= i < len(header) - 1 for i in range(len(header))]  # the metric columns
     out = [TITLES[table.name]]
     for block in table.blocks:
         body = [_row_cells(table, row, _TERMINAL) for row in block.rows]
-        widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
-        n_left = 1 + len(table.switch_columns)
-
-        def fmt(cells: list[str]) -> str:
-            return "  ".join(c.ljust(w) if i < n_left or i == len(cells) - 1 else c.rjust(w)
-                             for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
-
-        out += ["", block.title, *([block.note] if block.note else []),
-                fmt(header), "-" * len(fmt(header))]
-        out += [fmt(r) for r in body]
+        out += ["", block.title, *([block.note] if block.note else []), *aligned(header, body, right)]
     out += ["", conventions(table, "marked *"), _provenance(table)]
     out += [f"[{i}] {text}" for i, text in enumerate(table.footnotes, 1)]
     out += [f"warning: {w}" for w in table.warnings]
