@@ -19,12 +19,12 @@ from trajpred.data.readers import (
     read_tracks_meta,
 )
 from trajpred.data.recording import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH
-from trajpred.data.readers.levelx import (
-    DRONE_RECORDING_META_HEADER,
-    DRONE_TRACKS_HEADER,
-    DRONE_TRACKS_META_HEADER,
-    HIGHD_TRACKS_HEADER,
-    HIGHD_TRACKS_META_HEADER,
+from trajpred.data.levelx_schema import (
+    DRONE_RECORDING_META,
+    DRONE_TRACKS,
+    DRONE_TRACKS_META,
+    HIGHD_TRACKS,
+    HIGHD_TRACKS_META,
 )
 from trajpred.errors import DataError
 
@@ -66,8 +66,8 @@ def highd_files(d: Path, *, tracks: list[dict] | None = None, meta: list[dict] |
         ]
     rec = {"id": 1, "frameRate": 25, "locationId": 2, "duration": 0.12,
            "upperLaneMarkings": "16.43;8.51;12.59", "lowerLaneMarkings": "21.00;24.96", **(rec or {})}
-    write_csv(d / "01_tracks.csv", HIGHD_TRACKS_HEADER, tracks)
-    write_csv(d / "01_tracksMeta.csv", HIGHD_TRACKS_META_HEADER, meta)
+    write_csv(d / "01_tracks.csv", HIGHD_TRACKS, tracks)
+    write_csv(d / "01_tracksMeta.csv", HIGHD_TRACKS_META, meta)
     write_csv(d / "01_recordingMeta.csv", list(rec), [rec])
     return d
 
@@ -90,12 +90,12 @@ def round_files(d: Path, *, name: str = "09", crlf: bool = True, final_newline: 
             dict(trackId=1, initialFrame=101, finalFrame=101, numFrames=1, width=0.6, length=0.8,
                  **{"class": "Pedestrian"}),
         ]
-    rec = {c: 1 for c in DRONE_RECORDING_META_HEADER} | {"weekday": "tuesday", "frameRate": 25, "locationId": 0,
+    rec = {c: 1 for c in DRONE_RECORDING_META} | {"weekday": "tuesday", "frameRate": 25, "locationId": 0,
                                                           "duration": 0.04, **(rec or {})}
     kw = dict(crlf=crlf, final_newline=final_newline)
-    write_csv(d / f"{name}_tracks.csv", DRONE_TRACKS_HEADER, tracks, **kw)
-    write_csv(d / f"{name}_tracksMeta.csv", DRONE_TRACKS_META_HEADER, meta, **kw)
-    write_csv(d / f"{name}_recordingMeta.csv", DRONE_RECORDING_META_HEADER, [rec], **kw)
+    write_csv(d / f"{name}_tracks.csv", DRONE_TRACKS, tracks, **kw)
+    write_csv(d / f"{name}_tracksMeta.csv", DRONE_TRACKS_META, meta, **kw)
+    write_csv(d / f"{name}_recordingMeta.csv", DRONE_RECORDING_META, [rec], **kw)
     return d
 
 
@@ -353,7 +353,7 @@ def test_missing_column(tmp_path: Path) -> None:
         read_recording("highd", tmp_path, "01")
     msg = str(err.value)
     assert "01_tracks.csv" in msg and "'laneId'" in msg and "'yVelocity'" in msg
-    assert "expected header: " + ",".join(HIGHD_TRACKS_HEADER) in msg
+    assert "expected header: " + ",".join(HIGHD_TRACKS) in msg
     assert "\n" not in msg
 
 
@@ -363,7 +363,7 @@ def _tracks_with(tmp_path: Path, row: int, column: str, value: str) -> None:
     path = tmp_path / "01_tracks.csv"
     lines = path.read_text().splitlines()
     cells = lines[row + 1].split(",")
-    cells[HIGHD_TRACKS_HEADER.index(column)] = value
+    cells[HIGHD_TRACKS.index(column)] = value
     lines[row + 1] = ",".join(cells)
     path.write_text("\n".join(lines) + "\n")
 

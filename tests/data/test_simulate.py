@@ -22,13 +22,13 @@ from trajpred.data.simulate import (
 )
 from trajpred.data.simulate.fcd import gradient, keep_longest_run, rolling_mean
 from trajpred.data.simulate.highd_columns import lane_ids
-from trajpred.data.simulate.levelx_writer import (
-    HIGHD_RECORDING_META_COLUMNS,
-    HIGHD_TRACKS_COLUMNS,
-    HIGHD_TRACKS_META_COLUMNS,
-    ROUND_RECORDING_META_COLUMNS,
-    ROUND_TRACKS_COLUMNS,
-    ROUND_TRACKS_META_COLUMNS,
+from trajpred.data.levelx_schema import (
+    DRONE_RECORDING_META,
+    DRONE_TRACKS,
+    DRONE_TRACKS_META,
+    HIGHD_RECORDING_META,
+    HIGHD_TRACKS,
+    HIGHD_TRACKS_META,
 )
 from trajpred.errors import ConfigError, DataError
 
@@ -69,10 +69,10 @@ def roundabout_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize(
     ("scene", "dataset", "columns"),
     [
-        ("highway", "highD", {"tracks": HIGHD_TRACKS_COLUMNS, "tracksMeta": HIGHD_TRACKS_META_COLUMNS,
-                              "recordingMeta": HIGHD_RECORDING_META_COLUMNS}),
-        ("roundabout", "rounD", {"tracks": ROUND_TRACKS_COLUMNS, "tracksMeta": ROUND_TRACKS_META_COLUMNS,
-                                 "recordingMeta": ROUND_RECORDING_META_COLUMNS}),
+        ("highway", "highD", {"tracks": HIGHD_TRACKS, "tracksMeta": HIGHD_TRACKS_META,
+                              "recordingMeta": HIGHD_RECORDING_META}),
+        ("roundabout", "rounD", {"tracks": DRONE_TRACKS, "tracksMeta": DRONE_TRACKS_META,
+                                 "recordingMeta": DRONE_RECORDING_META}),
     ],
 )  # fmt: skip
 def test_headers_are_the_real_ones(

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from trajpred.data.levelx_schema import DRONE_TRACKS, HIGHD_TRACKS
+
 P0 = (80.976, -46.940)
-TRACK_HEADER = ("recordingId,trackId,frame,trackLifetime,xCenter,yCenter,heading,width,length,xVelocity,"
-                "yVelocity,xAcceleration,yAcceleration,lonVelocity,latVelocity,lonAcceleration,latAcceleration").split(",")
 
 
 def write_round_recording(out_dir: Path, *, name: str = "00", n_agents: int = 14, n_frames: int = 4000,
@@ -41,7 +41,7 @@ def write_round_recording(out_dir: Path, *, name: str = "00", n_agents: int = 14
         }))
         meta.append({"recordingId": int(name), "trackId": tid, "initialFrame": start, "finalFrame": stop,
                      "numFrames": len(frames), "width": 1.8, "length": 4.2, "class": cls})
-    tracks = pd.concat(rows, ignore_index=True)[TRACK_HEADER]
+    tracks = pd.concat(rows, ignore_index=True)[list(DRONE_TRACKS)]
     tracks.to_csv(out_dir / f"{name}_tracks.csv", index=False, float_format="%.5f")
     pd.DataFrame(meta).to_csv(out_dir / f"{name}_tracksMeta.csv", index=False)
     span = (tracks["frame"].max() - tracks["frame"].min()) / 25.0
@@ -53,10 +53,6 @@ def write_round_recording(out_dir: Path, *, name: str = "00", n_agents: int = 14
     return out_dir
 
 
-HIGHD_TRACK_HEADER = ("frame,id,x,y,width,height,xVelocity,yVelocity,xAcceleration,yAcceleration,frontSightDistance,"
-                      "backSightDistance,dhw,thw,ttc,precedingXVelocity,precedingId,followingId,leftPrecedingId,"
-                      "leftAlongsideId,leftFollowingId,rightPrecedingId,rightAlongsideId,rightFollowingId,"
-                      "laneId").split(",")
 
 
 def write_highd_recording(out_dir: Path, *, name: str = "01", n_agents: int = 16, n_frames: int = 1500,
@@ -84,14 +80,14 @@ def write_highd_recording(out_dir: Path, *, name: str = "01", n_agents: int = 16
         rows.append(pd.DataFrame({
             "frame": frames, "id": tid, "x": xc - length / 2, "y": centre_y - width / 2, "width": length,
             "height": width, "xVelocity": speed, "yVelocity": 0.0, "xAcceleration": 0.0, "yAcceleration": 0.0,
-            **{c: 0 for c in HIGHD_TRACK_HEADER[10:24]}, "laneId": 2 + lane if direction == 1 else 5 + lane,
+            **{c: 0 for c in list(HIGHD_TRACKS)[10:24]}, "laneId": 2 + lane if direction == 1 else 5 + lane,
         }))
         meta.append({"id": tid, "width": length, "height": width, "initialFrame": int(frames[0]),
                      "finalFrame": int(frames[-1]), "numFrames": len(frames), "class": "Car" if tid % 5 else "Truck",
                      "drivingDirection": direction, "traveledDistance": abs(speed) * t[-1],
                      "minXVelocity": abs(speed), "maxXVelocity": abs(speed), "meanXVelocity": abs(speed),
                      "minDHW": -1, "minTHW": -1, "minTTC": -1, "numLaneChanges": 0})
-    tracks = pd.concat(rows, ignore_index=True)[HIGHD_TRACK_HEADER]
+    tracks = pd.concat(rows, ignore_index=True)[list(HIGHD_TRACKS)]
     tracks.to_csv(out_dir / f"{name}_tracks.csv", index=False, float_format="%.3f")
     pd.DataFrame(meta).to_csv(out_dir / f"{name}_tracksMeta.csv", index=False, float_format="%.3f")
     span = (tracks["frame"].max() - tracks["frame"].min()) / 25.0

@@ -37,43 +37,14 @@ from .assemble import (
     tracks_frame,
 )
 from .bounds import bounds
+from trajpred.data.levelx_schema import (DRONE_RECORDING_META, DRONE_TRACKS, DRONE_TRACKS_META, HIGHD_RECORDING_META_REQUIRED,
+                                         HIGHD_TRACKS, HIGHD_TRACKS_META, RECORDING_META_FILE, TRACKS_FILE,
+                                         TRACKS_META_FILE)
+
 from .csvio import FIRST_DATA_LINE, file_line, read_table
 
 LEVELX_SOURCES: tuple[str, ...] = ("highd", "round", "ind")
 
-#: File names of recording ``XX``.
-TRACKS_FILE = "{name}_tracks.csv"
-TRACKS_META_FILE = "{name}_tracksMeta.csv"
-RECORDING_META_FILE = "{name}_recordingMeta.csv"
-
-HIGHD_TRACKS_HEADER: tuple[str, ...] = (
-    "frame", "id", "x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration",
-    "yAcceleration", "frontSightDistance", "backSightDistance", "dhw", "thw", "ttc",
-    "precedingXVelocity", "precedingId", "followingId", "leftPrecedingId", "leftAlongsideId",
-    "leftFollowingId", "rightPrecedingId", "rightAlongsideId", "rightFollowingId", "laneId",
-)  # fmt: skip
-HIGHD_TRACKS_META_HEADER: tuple[str, ...] = (
-    "id", "width", "height", "initialFrame", "finalFrame", "numFrames", "class",
-    "drivingDirection", "traveledDistance", "minXVelocity", "maxXVelocity", "meanXVelocity",
-    "minDHW", "minTHW", "minTTC", "numLaneChanges",
-)  # fmt: skip
-#: The columns highD recordingMeta must have; real files carry more.
-HIGHD_RECORDING_META_HEADER: tuple[str, ...] = (
-    "id", "frameRate", "locationId", "duration", "upperLaneMarkings", "lowerLaneMarkings",
-)  # fmt: skip
-DRONE_TRACKS_HEADER: tuple[str, ...] = (
-    "recordingId", "trackId", "frame", "trackLifetime", "xCenter", "yCenter", "heading", "width",
-    "length", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration", "lonVelocity",
-    "latVelocity", "lonAcceleration", "latAcceleration",
-)  # fmt: skip
-DRONE_TRACKS_META_HEADER: tuple[str, ...] = (
-    "recordingId", "trackId", "initialFrame", "finalFrame", "numFrames", "width", "length", "class",
-)  # fmt: skip
-DRONE_RECORDING_META_HEADER: tuple[str, ...] = (
-    "recordingId", "locationId", "frameRate", "speedLimit", "weekday", "startTime", "duration",
-    "numTracks", "numVehicles", "numVRUs", "latLocation", "lonLocation", "xUtmOrigin",
-    "yUtmOrigin", "orthoPxToMeter",
-)  # fmt: skip
 
 #: highD drivingDirection -> heading (rad) used when a vehicle stands still.
 HIGHD_STANDSTILL_HEADING: dict[int, float] = {1: np.pi, 2: 0.0}
@@ -114,7 +85,7 @@ def read_recording_meta(path: str | Path, source: str) -> pd.DataFrame:
     id_col = "id" if highd else "recordingId"
     table = read_table(
         path,
-        expected_header=HIGHD_RECORDING_META_HEADER if highd else DRONE_RECORDING_META_HEADER,
+        expected_header=HIGHD_RECORDING_META_REQUIRED if highd else DRONE_RECORDING_META,
         integer=(id_col, "locationId"),
         numeric=("frameRate", "duration"),
         text=("upperLaneMarkings", "lowerLaneMarkings") if highd else (),
@@ -182,7 +153,7 @@ def read_tracks_meta(path: str | Path, source: str) -> pd.DataFrame:
         integer += ["drivingDirection", "numLaneChanges"]
     table = read_table(
         path,
-        expected_header=HIGHD_TRACKS_META_HEADER if highd else DRONE_TRACKS_META_HEADER,
+        expected_header=HIGHD_TRACKS_META if highd else DRONE_TRACKS_META,
         integer=integer,
         numeric=("width", "height") if highd else ("width", "length"),
         text=("class",),
@@ -313,7 +284,7 @@ def _read_tracks(path: Path, source: str) -> pd.DataFrame:
     if source == "highd":
         table = read_table(
             path,
-            expected_header=HIGHD_TRACKS_HEADER,
+            expected_header=HIGHD_TRACKS,
             integer=("frame", "id", "laneId"),
             numeric=("x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration"),
             bounds=bounds(position=("x", "y"), size=("width", "height"), speed=("xVelocity", "yVelocity"),
@@ -322,7 +293,7 @@ def _read_tracks(path: Path, source: str) -> pd.DataFrame:
     else:
         table = read_table(
             path,
-            expected_header=DRONE_TRACKS_HEADER,
+            expected_header=DRONE_TRACKS,
             integer=("trackId", "frame"),
             numeric=(
                 "xCenter", "yCenter", "heading", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration",

@@ -28,13 +28,8 @@ from trajpred.data.simulate.highd_columns import (
     neighbours,
     per_track_min_positive,
 )
-from trajpred.data.simulate.levelx_writer import (
-    HIGHD_FORMATS,
-    HIGHD_RECORDING_META_COLUMNS,
-    HIGHD_TRACKS_COLUMNS,
-    HIGHD_TRACKS_META_COLUMNS,
-    write_recording,
-)
+from trajpred.data.levelx_schema import HIGHD_RECORDING_META, HIGHD_TRACKS, HIGHD_TRACKS_META
+from trajpred.data.simulate.levelx_writer import HIGHD_FORMATS, write_recording
 from trajpred.data.simulate import sumo_tools
 from trajpred.data.simulate.sumo_tools import SimulationError, simulation_args
 from trajpred.data.simulate.sumo_xml import element, lane_shapes, write_document
@@ -376,6 +371,6 @@ def simulate_recording(
     tracks, meta = convert(raw, network, cfg, warmup_steps=warmup_steps, num_frames=num_frames)
     if len(meta["id"]) == 0:
         raise SimulationError(f"highway recording {name}: no vehicle crossed the section in {duration_s} s")
-    columns = (HIGHD_TRACKS_COLUMNS, HIGHD_TRACKS_META_COLUMNS, HIGHD_RECORDING_META_COLUMNS)
+    columns = (HIGHD_TRACKS, HIGHD_TRACKS_META, HIGHD_RECORDING_META)
     return write_recording(out_dir, name, columns=columns, tracks=tracks, meta=meta,
                            recording_meta=recording_meta(recording, network, tracks, meta), formats=HIGHD_FORMATS)

@@ -1,8 +1,7 @@
 """Write tables in the exact levelX (highD / rounD) CSV schemas.
 
-The header constants are the real datasets' header rows (see
-``shared/data/formats``); they are kept here so the writer and its tests work
-without that folder.
+The headers are :mod:`trajpred.data.levelx_schema`'s, the real datasets'
+header rows (see ``shared/data/formats``), shared with the reader.
 
 CSV text is formatted with one ``%``-template per row (about 3x faster than
 ``DataFrame.to_csv(float_format=...)``), with a fixed number of decimals per
@@ -15,41 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-HIGHD_TRACKS_COLUMNS: tuple[str, ...] = (
-    "frame", "id", "x", "y", "width", "height", "xVelocity", "yVelocity",
-    "xAcceleration", "yAcceleration", "frontSightDistance", "backSightDistance",
-    "dhw", "thw", "ttc", "precedingXVelocity", "precedingId", "followingId",
-    "leftPrecedingId", "leftAlongsideId", "leftFollowingId", "rightPrecedingId",
-    "rightAlongsideId", "rightFollowingId", "laneId",
-)  # fmt: skip
-HIGHD_TRACKS_META_COLUMNS: tuple[str, ...] = (
-    "id", "width", "height", "initialFrame", "finalFrame", "numFrames", "class",
-    "drivingDirection", "traveledDistance", "minXVelocity", "maxXVelocity",
-    "meanXVelocity", "minDHW", "minTHW", "minTTC", "numLaneChanges",
-)  # fmt: skip
-HIGHD_RECORDING_META_COLUMNS: tuple[str, ...] = (
-    "id", "frameRate", "locationId", "speedLimit", "month", "weekDay", "startTime",
-    "duration", "totalDrivenDistance", "totalDrivenTime", "numVehicles", "numCars",
-    "numTrucks", "upperLaneMarkings", "lowerLaneMarkings",
-)  # fmt: skip
-ROUND_TRACKS_COLUMNS: tuple[str, ...] = (
-    "recordingId", "trackId", "frame", "trackLifetime", "xCenter", "yCenter",
-    "heading", "width", "length", "xVelocity", "yVelocity", "xAcceleration",
-    "yAcceleration", "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
-)  # fmt: skip
-ROUND_TRACKS_META_COLUMNS: tuple[str, ...] = (
-    "recordingId", "trackId", "initialFrame", "finalFrame", "numFrames", "width",
-    "length", "class",
-)  # fmt: skip
-ROUND_RECORDING_META_COLUMNS: tuple[str, ...] = (
-    "recordingId", "locationId", "frameRate", "speedLimit", "weekday", "startTime",
-    "duration", "numTracks", "numVehicles", "numVRUs", "latLocation", "lonLocation",
-    "xUtmOrigin", "yUtmOrigin", "orthoPxToMeter",
-)  # fmt: skip
+from trajpred.data.levelx_schema import DRONE_TRACKS, DRONE_TRACKS_META, HIGHD_TRACKS, HIGHD_TRACKS_META
 
 #: Column -> printf format, highD files (2 decimals as in the real data).
 HIGHD_FORMATS: dict[str, str] = {
-    **{c: "%.2f" for c in HIGHD_TRACKS_COLUMNS + HIGHD_TRACKS_META_COLUMNS},
+    **{c: "%.2f" for c in HIGHD_TRACKS + HIGHD_TRACKS_META},
     **{c: "%d" for c in (
         "frame", "id", "initialFrame", "finalFrame", "numFrames", "drivingDirection",
         "numLaneChanges", "precedingId", "followingId", "leftPrecedingId",
@@ -62,7 +31,7 @@ HIGHD_FORMATS: dict[str, str] = {
 }
 #: Column -> printf format, rounD files (4 decimals as in the real data).
 ROUND_FORMATS: dict[str, str] = {
-    **{c: "%.4f" for c in ROUND_TRACKS_COLUMNS + ROUND_TRACKS_META_COLUMNS},
+    **{c: "%.4f" for c in DRONE_TRACKS + DRONE_TRACKS_META},
     **{c: "%d" for c in (
         "recordingId", "trackId", "frame", "trackLifetime", "initialFrame",
         "finalFrame", "numFrames", "locationId", "frameRate", "numTracks",

@@ -26,13 +26,8 @@ import pandas as pd
 
 from trajpred.data.simulate import fcd
 from trajpred.data.simulate.fcd import FRAME_RATE, STEP_LENGTH
-from trajpred.data.simulate.levelx_writer import (
-    ROUND_FORMATS,
-    ROUND_RECORDING_META_COLUMNS,
-    ROUND_TRACKS_COLUMNS,
-    ROUND_TRACKS_META_COLUMNS,
-    write_recording,
-)
+from trajpred.data.levelx_schema import DRONE_RECORDING_META, DRONE_TRACKS, DRONE_TRACKS_META
+from trajpred.data.simulate.levelx_writer import ROUND_FORMATS, write_recording
 from trajpred.data.simulate import sumo_tools
 from trajpred.data.simulate.sumo_tools import SimulationError, simulation_args
 from trajpred.data.simulate.sumo_xml import element, write_document
@@ -385,6 +380,6 @@ def simulate_recording(
     tracks, meta = convert(raw, network, recording=recording, warmup_steps=warmup_steps, num_frames=num_frames)
     if len(meta["trackId"]) == 0:
         raise SimulationError(f"roundabout recording {name}: nobody entered the scene in {duration_s} s")
-    columns = (ROUND_TRACKS_COLUMNS, ROUND_TRACKS_META_COLUMNS, ROUND_RECORDING_META_COLUMNS)
+    columns = (DRONE_TRACKS, DRONE_TRACKS_META, DRONE_RECORDING_META)
     return write_recording(out_dir, name, columns=columns, tracks=tracks, meta=meta,
                            recording_meta=recording_meta(recording, tracks, meta), formats=ROUND_FORMATS)
