@@ -25,7 +25,7 @@ from trajpred.report.__main__ import main as report_main
 from trajpred.report.collect import status_of_runs
 from trajpred.registry import rows as registry_rows
 from trajpred.report.paper import TABLE1_ROWS
-from trajpred.report.tables import TABLES
+from trajpred.report.layout import TABLES
 from trajpred.run_settings import changed_settings
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).

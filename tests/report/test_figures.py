@@ -11,7 +11,7 @@ from trajpred.figures.curves import draw_sweep_curves, epoch_curves, sweep_curve
 from trajpred.figures.output import save_figure
 from trajpred.report.__main__ import main as report_main
 from trajpred.report.collect import collect_runs
-from trajpred.report.tables import build_table
+from trajpred.report.layout import build_table
 
 
 def _bars(ax) -> list[Rectangle]:

@@ -10,10 +10,8 @@ import pytest
 
 from trajpred.report.collect import collect_runs
 from trajpred.report.paper import METRICS
-from trajpred.report.tables import (
-    Table,
-    TableRow,
-    build_table,
+from trajpred.report.layout import Table, TableRow, build_table
+from trajpred.report.render import (
     render_csv,
     render_latex,
     render_markdown,

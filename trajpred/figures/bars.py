@@ -16,7 +16,7 @@ from matplotlib.patches import Patch
 
 from trajpred.figures.output import new_figure
 from trajpred.metric_names import METRICS, NLL_METRICS
-from trajpred.report.tables import Table
+from trajpred.report.layout import Table
 
 
 def _value(cell) -> float:

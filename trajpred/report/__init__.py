@@ -29,12 +29,8 @@ from trajpred.report.paper import (
     paper_reference,
     paper_values,
 )
-from trajpred.report.tables import (
-    Block,
-    Cell,
-    Table,
-    TableRow,
-    build_table,
+from trajpred.report.layout import Block, Cell, Table, TableRow, build_table
+from trajpred.report.render import (
     render_csv,
     render_latex,
     render_markdown,

@@ -14,7 +14,8 @@ from typing import Optional, Sequence
 
 from trajpred.report import ethucy, study
 from trajpred.report.collect import collect_runs, find_metrics_files
-from trajpred.report.tables import TABLES, TITLES, build_table, render_terminal, write_table
+from trajpred.report.layout import TABLES, TITLES, build_table
+from trajpred.report.render import render_terminal, write_table
 
 
 def _parser() -> argparse.ArgumentParser:

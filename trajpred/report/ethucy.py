@@ -22,7 +22,8 @@ from trajpred.atomic import write_text_atomic
 from trajpred.data.readers.eth_ucy import SCENES
 from trajpred.metric_names import METRICS
 from trajpred.report.paper import TABLE1_ROWS
-from trajpred.report.tables import DASH, fmt_mean_std, latex_escape
+from trajpred.report.layout import DASH, fmt_mean_std
+from trajpred.report.render import latex_escape
 
 NAME = "ethucy"
 SCENE_NAMES = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from trajpred.atomic import write_text_atomic
-from trajpred.report.tables import fmt_mean_std, fmt_number
+from trajpred.report.layout import fmt_mean_std, fmt_number
 
 NAME = "study"
 SHOWN = ("ADE", "FDE", "ANLL")
