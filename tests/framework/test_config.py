@@ -12,7 +12,7 @@ from omegaconf import open_dict
 
 import trajpred.config  # noqa: F401
 from trajpred.contract import Prediction, TrajectoryModel
-from trajpred.data.sample import make_sample
+from trajpred.data.synthetic import synthetic_scene
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "optimizer", "scheduler",
@@ -34,19 +34,12 @@ def compose_with(tmp_path: Path, *overrides: str):
 
 
 def tiny_batch(obs_len: int, pred_len: int):
+    """Two scenes, of 3 and 2 agents; every agent after the first enters one step late."""
     from torch_geometric.data import Batch
 
     g = torch.Generator().manual_seed(0)
-    samples = []
-    for n in (3, 2):
-        mask = torch.ones(n, obs_len, dtype=torch.bool)
-        mask[1:, 0] = False
-        samples.append(make_sample(
-            x=torch.randn(n, obs_len, 9, generator=g) * mask[..., None], obs_mask=mask,
-            y=torch.randn(n, pred_len, 6, generator=g), fut_mask=torch.ones(n, pred_len, dtype=torch.bool),
-            static=torch.rand(n, 8, generator=g), origin=torch.zeros(2), flip=torch.ones(2),
-            meta=torch.zeros(3, dtype=torch.long)))
-    return Batch.from_data_list(samples)
+    return Batch.from_data_list([synthetic_scene(nodes=n, obs_len=obs_len, pred_len=pred_len, dt=0.2, generator=g,
+                                                 late={i: 1 for i in range(1, n)}) for n in (3, 2)])
 
 
 def test_every_group_has_options():

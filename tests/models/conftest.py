@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch_geometric.data import Batch
 
-from trajpred.data.sample import make_sample
+from trajpred.data.synthetic import synthetic_scene
 
 
 def scene(
@@ -18,41 +18,12 @@ def scene(
     accel: float = 0.0,
     generator: torch.Generator | None = None,
 ):
-    """One sample: agents in constant-velocity (or constant-acceleration) motion.
+    """One sample: agents in constant-velocity (or constant-acceleration ``(accel, 0.3 accel)``) motion.
 
     ``late`` maps node -> first observed step (leading steps masked, features 0).
     """
-    g = generator
-    t = torch.arange(obs_len + pred_len, dtype=torch.float32) * dt
-    p0 = torch.randn(n_nodes, 1, 2, generator=g) * 20.0
-    v = torch.randn(n_nodes, 1, 2, generator=g) * 3.0 + torch.tensor([10.0, 0.0])
-    a = torch.full((n_nodes, 1, 2), accel) * torch.tensor([1.0, 0.3])
-    pos = p0 + v * t[None, :, None] + 0.5 * a * t[None, :, None] ** 2
-    vel = v + a * t[None, :, None]
-    acc = a.expand_as(pos)
-    heading = torch.atan2(vel[..., 1], vel[..., 0])
-    feat = torch.cat([pos, vel, acc, heading[..., None], torch.zeros(n_nodes, obs_len + pred_len, 2)], dim=-1)
-    x = feat[:, :obs_len].clone()
-    obs_mask = torch.ones(n_nodes, obs_len, dtype=torch.bool)
-    for node, first in (late or {}).items():
-        obs_mask[node, :first] = False
-    x[~obs_mask] = 0.0
-    y = torch.cat([pos, vel, acc], dim=-1)[:, obs_len:].clone()
-    fut_mask = torch.ones(n_nodes, pred_len, dtype=torch.bool)
-    static = torch.zeros(n_nodes, 8)
-    static[:, 0] = 1.0
-    static[:, 6] = 1.8
-    static[:, 7] = 4.5
-    return make_sample(
-        x=x,
-        obs_mask=obs_mask,
-        y=y,
-        fut_mask=fut_mask,
-        static=static,
-        origin=torch.zeros(2),
-        flip=torch.ones(2),
-        meta=torch.zeros(3, dtype=torch.long),
-    )
+    return synthetic_scene(nodes=n_nodes, obs_len=obs_len, pred_len=pred_len, dt=dt, generator=generator,
+                           accel=(torch.full((1,), accel) * torch.tensor([1.0, 0.3])).tolist(), late=late)
 
 
 @pytest.fixture

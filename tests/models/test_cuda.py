@@ -41,12 +41,13 @@ def test_cuda_scan_equals_the_reference_forward_and_backward():
 
 
 def test_h8_training_steps_on_cuda_lower_the_loss():
-    from trajpred.bench.model import _loss, build_model, compose_model_config, synthetic_batch
+    from trajpred.bench.model import _loss, build_model, compose_model_config
+    from trajpred.data.synthetic import highway_batch
 
     torch.manual_seed(0)
     cfg = compose_model_config(data="sim_highway", model="proposed")
     net = build_model(cfg).cuda()
-    batch = synthetic_batch(samples=32, nodes=11, obs_len=10, pred_len=25, dt=0.2, seed=1).to("cuda")
+    batch = highway_batch(samples=32, nodes=11, obs_len=10, pred_len=25, dt=0.2, seed=1).to("cuda")
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     losses = []
     for _ in range(20):

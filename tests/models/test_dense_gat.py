@@ -4,7 +4,8 @@ from __future__ import annotations
 import torch
 from torch_geometric.nn import GATv2Conv
 
-from trajpred.bench.model import _loss, build_model, compose_model_config, synthetic_batch
+from trajpred.data.synthetic import highway_batch
+from trajpred.bench.model import _loss, build_model, compose_model_config
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 
 
@@ -50,7 +51,7 @@ def test_proposed_model_dense_and_edge_list_decoders_agree():
     cfg = compose_model_config(data="sim_highway", model="proposed")
     torch.manual_seed(0)
     net = build_model(cfg).double()
-    batch = synthetic_batch(samples=6, nodes=11, obs_len=10, pred_len=25, dt=0.2, seed=1)
+    batch = highway_batch(samples=6, nodes=11, obs_len=10, pred_len=25, dt=0.2, seed=1)
     for key in ("x", "y", "static", "edge_attr"):
         batch[key] = batch[key].double()
     results = []

@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import torch
+
 from trajpred import REPO_ROOT
 
 #: Repository root (``conf/`` lives here; the package is installed editable).
@@ -111,3 +113,35 @@ class PeakRSS:
         peak = _status_kib("VmHWM")
         if self._reset and peak is not None and self._start is not None:
             self.mib = max(peak - self._start, 0) / 1024.0
+
+
+class SavedTensors:
+    """Bytes autograd keeps for the backward while the ``with`` body runs.
+
+    Counts every distinct storage packed by ``saved_tensors_hooks`` (custom
+    ``autograd.Function``s included), except those of ``exclude`` (the
+    parameters, which are resident anyway): the activation memory a training
+    step needs, independent of the allocator.
+    """
+
+    def __init__(self, exclude=()) -> None:
+        self._skip = {p.untyped_storage().data_ptr() for p in exclude}
+        self._seen: dict[int, int] = {}
+        self._hooks = torch.autograd.graph.saved_tensors_hooks(self._pack, lambda t: t)
+
+    def _pack(self, t: torch.Tensor) -> torch.Tensor:
+        st = t.untyped_storage()
+        if st.data_ptr() not in self._skip:
+            self._seen[st.data_ptr()] = st.nbytes()
+        return t
+
+    def __enter__(self) -> "SavedTensors":
+        self._hooks.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._hooks.__exit__(*exc)
+
+    @property
+    def mib(self) -> float:
+        return sum(self._seen.values()) / 2**20

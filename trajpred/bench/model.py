@@ -5,7 +5,7 @@
 For each of the 8 encoder x decoder x dynamics combinations of the proposed
 model (composed from ``conf/`` with Hydra, exactly as ``run.py`` would), on a
 synthetic batch of 128 samples x 11 agents built with
-:func:`trajpred.data.sample.make_sample` and ``torch_geometric.data.Batch``:
+:func:`trajpred.data.synthetic.highway_batch`:
 
 - parameters (trainable);
 - training samples/s: forward + masked Gaussian NLL + backward + gradient
@@ -59,7 +59,9 @@ from pathlib import Path
 import torch
 
 from trajpred.atomic import write_json_atomic
-from trajpred.bench import CONF, PeakRSS, machine_info, machine_line, median_time
+from trajpred.data.synthetic import highway_batch
+from trajpred.bench import CONF, PeakRSS, SavedTensors, machine_info, machine_line, median_time
+from trajpred.bench.scan import bench_scan, report_scan
 from trajpred.text_table import Column, render
 from trajpred.report.paper import TABLE1_ROWS
 
@@ -120,82 +122,6 @@ def build_model(cfg) -> torch.nn.Module:
     from hydra.utils import instantiate
 
     return instantiate(cfg.model)
-
-
-def synthetic_sample(*, nodes: int, obs_len: int, pred_len: int, dt: float, generator: torch.Generator):
-    """One scene of the sample contract: agents in near-constant-acceleration motion.
-
-    Some neighbours enter late (leading steps masked) and some leave early
-    (future steps masked), as in the preprocessed data; every agent is present
-    at the last observed step.
-    """
-    from trajpred.data.sample import make_sample
-
-    g = generator
-    length = obs_len + pred_len
-    t = torch.arange(length, dtype=torch.float32) * dt
-    p0 = torch.randn(nodes, 1, 2, generator=g) * torch.tensor([40.0, 6.0])
-    v = torch.randn(nodes, 1, 2, generator=g) * torch.tensor([4.0, 0.5]) + torch.tensor([25.0, 0.0])
-    a = torch.randn(nodes, 1, 2, generator=g) * 0.3
-    tt = t[None, :, None]
-    pos, vel, acc = p0 + v * tt + 0.5 * a * tt**2, v + a * tt, a.expand(nodes, length, 2)
-    heading = torch.atan2(vel[..., 1], vel[..., 0])
-    ctx = torch.rand(nodes, length, 2, generator=g) * 2 - 1
-    feat = torch.cat([pos, vel, acc, heading[..., None], ctx], dim=-1)
-    obs_mask = torch.ones(nodes, obs_len, dtype=torch.bool)
-    fut_mask = torch.ones(nodes, pred_len, dtype=torch.bool)
-    for node in range(1, nodes):
-        if node % 3 == 0:
-            obs_mask[node, : int(torch.randint(1, obs_len, (1,), generator=g))] = False
-        if node % 4 == 0:
-            fut_mask[node, int(torch.randint(1, pred_len, (1,), generator=g)):] = False
-    x = feat[:, :obs_len] * obs_mask[..., None]
-    y = feat[:, obs_len:, :6] * fut_mask[..., None]
-    static = torch.zeros(nodes, 8)
-    static[:, 0] = 1.0
-    static[:, 6], static[:, 7] = 1.9, 4.6
-    return make_sample(x=x, obs_mask=obs_mask, y=y, fut_mask=fut_mask, static=static, origin=torch.zeros(2),
-                       flip=torch.ones(2), meta=torch.zeros(3, dtype=torch.long))
-
-
-def synthetic_batch(*, samples: int, nodes: int, obs_len: int, pred_len: int, dt: float, seed: int = 0):
-    from torch_geometric.data import Batch
-
-    g = torch.Generator().manual_seed(seed)
-    return Batch.from_data_list([synthetic_sample(nodes=nodes, obs_len=obs_len, pred_len=pred_len, dt=dt, generator=g)
-                                 for _ in range(samples)])
-
-
-class SavedTensors:
-    """Bytes autograd keeps for the backward while the ``with`` body runs.
-
-    Counts every distinct storage packed by ``saved_tensors_hooks`` (custom
-    ``autograd.Function``s included), except those of ``exclude`` (the
-    parameters, which are resident anyway): the activation memory a training
-    step needs, independent of the allocator.
-    """
-
-    def __init__(self, exclude=()) -> None:
-        self._skip = {p.untyped_storage().data_ptr() for p in exclude}
-        self._seen: dict[int, int] = {}
-        self._hooks = torch.autograd.graph.saved_tensors_hooks(self._pack, lambda t: t)
-
-    def _pack(self, t: torch.Tensor) -> torch.Tensor:
-        st = t.untyped_storage()
-        if st.data_ptr() not in self._skip:
-            self._seen[st.data_ptr()] = st.nbytes()
-        return t
-
-    def __enter__(self) -> "SavedTensors":
-        self._hooks.__enter__()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._hooks.__exit__(*exc)
-
-    @property
-    def mib(self) -> float:
-        return sum(self._seen.values()) / 2**20
 
 
 def _hooks_supported(net: torch.nn.Module, batch) -> bool:
@@ -275,7 +201,7 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
             torch.cuda.synchronize()
 
     if params:
-        batch = synthetic_batch(samples=sizes.batch_samples, nodes=sizes.nodes, obs_len=obs_len,
+        batch = highway_batch(samples=sizes.batch_samples, nodes=sizes.nodes, obs_len=obs_len,
                                 pred_len=pred_len, dt=dt, seed=1).to(device)
         train_step = make_train_step(net, batch, params, name=str(row["model"]), sync=sync)
 
@@ -313,7 +239,7 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
         del train_step, batch
         gc.collect()
 
-    scene = synthetic_batch(samples=1, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len, dt=dt,
+    scene = highway_batch(samples=1, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len, dt=dt,
                             seed=2).to(device)
     net.eval()
 
@@ -344,110 +270,6 @@ def _bench_isolated(spec: dict, sizes: Sizes) -> dict:
     raise RuntimeError(f"benchmark worker for {spec} printed no result:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
 
 
-# --------------------------------------------------------------------------- selective scan
-
-
-def scan_inputs(*, batch: int, d_inner: int, length: int, d_state: int, seed: int = 0) -> dict[str, torch.Tensor]:
-    """Inputs shaped as in :class:`~trajpred.models.mamba.MambaBlock` (softplus Δ, S4D-real A)."""
-    g = torch.Generator().manual_seed(seed)
-    return {
-        "u": torch.randn(batch, d_inner, length, generator=g),
-        "delta": torch.nn.functional.softplus(torch.randn(batch, d_inner, length, generator=g) - 2.0),
-        "A": -torch.arange(1, d_state + 1, dtype=torch.float32).repeat(d_inner, 1),
-        "B": torch.randn(batch, d_state, length, generator=g),
-        "C": torch.randn(batch, d_state, length, generator=g),
-        "D": torch.ones(d_inner),
-    }
-
-
-SCAN_IMPLS = ("selective_scan", "selective_scan_reference")
-
-
-def _scan_fn(name: str):
-    from trajpred.models import mamba
-
-    return getattr(mamba, name)
-
-
-def _scan_case(sizes: Sizes) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
-    base = scan_inputs(batch=sizes.scan_batch, d_inner=sizes.scan_d_inner, length=sizes.scan_len,
-                       d_state=sizes.scan_d_state)
-    gy = torch.randn(sizes.scan_batch, sizes.scan_d_inner, sizes.scan_len, generator=torch.Generator().manual_seed(1))
-    return base, gy
-
-
-def _scan_fwd_bwd(name: str, base: dict[str, torch.Tensor], gy: torch.Tensor, saved: SavedTensors | None = None):
-    leaves = {k: v.clone().requires_grad_(True) for k, v in base.items()}
-    if saved is None:
-        y = _scan_fn(name)(**leaves)
-    else:
-        with saved:
-            y = _scan_fn(name)(**leaves)
-    y.backward(gy)
-    return y.detach(), [leaves[k].grad for k in base]
-
-
-def scan_peak(name: str, sizes: Sizes) -> float | None:
-    """Peak RSS (MiB) of the first forward + backward of one scan in this process."""
-    base, gy = _scan_case(sizes)
-    gc.collect()
-    with PeakRSS() as peak:
-        _scan_fwd_bwd(name, base, gy)
-    return peak.mib
-
-
-def _scan_peak_isolated(name: str, sizes: Sizes) -> float | None:
-    payload = json.dumps({"scan": name, "sizes": sizes.__dict__})
-    proc = subprocess.run([sys.executable, "-m", "trajpred.bench.model", "--worker", payload],
-                          capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"scan memory worker for {name} failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])["fwd_bwd_peak_mib"]
-
-
-def bench_scan(sizes: Sizes) -> list[dict]:
-    """Forward and forward+backward time and memory of both scans on the same inputs.
-
-    Memory: bytes autograd saves for the backward (:class:`SavedTensors`), and
-    the RSS high-water mark of the first forward + backward (a fresh process
-    per implementation unless ``sizes.isolate`` is off).
-    """
-    base, gy = _scan_case(sizes)
-    outputs: dict[str, tuple[torch.Tensor, list[torch.Tensor]]] = {}
-    rows = []
-    for name in SCAN_IMPLS:
-        fn = _scan_fn(name)
-        peak = _scan_peak_isolated(name, sizes) if sizes.isolate else scan_peak(name, sizes)
-
-        def forward() -> None:
-            with torch.no_grad():
-                fn(**base)
-
-        fwd_s, _ = median_time(forward, reps=sizes.scan_reps, warmup=1)
-        fb_s, _ = median_time(lambda: outputs.__setitem__(name, _scan_fwd_bwd(name, base, gy)),
-                              reps=sizes.scan_reps, warmup=1)
-        saved = SavedTensors(exclude=list(base.values()))
-        _scan_fwd_bwd(name, base, gy, saved)
-        rows.append({"impl": name, "forward_ms": 1e3 * fwd_s, "fwd_bwd_ms": 1e3 * fb_s,
-                     "saved_for_backward_mib": saved.mib, "fwd_bwd_peak_mib": peak})
-    (y0, g0), (y1, g1) = outputs["selective_scan"], outputs["selective_scan_reference"]
-    scale = float(y1.abs().max())
-    max_dy = float((y0 - y1).abs().max())
-    max_dg = max(float((a - b).abs().max() / b.abs().max().clamp(min=1e-30)) for a, b in zip(g0, g1))
-    if not (max_dy <= 1e-4 * max(scale, 1.0) and max_dg <= 1e-3):
-        raise AssertionError(f"selective_scan disagrees with the reference: max |dy| {max_dy:g}, "
-                             f"max relative |dgrad| {max_dg:g}")
-    ours, ref = rows
-
-    def ratio(key: str) -> float | None:
-        return ref[key] / ours[key] if ours.get(key) and ref.get(key) else None
-
-    for r in rows:
-        r.update(max_abs_dy=max_dy, max_rel_dgrad=max_dg)
-    return [*rows, {"impl": "ratio reference / ours",
-                    **{k: ratio(k) for k in ("forward_ms", "fwd_bwd_ms", "saved_for_backward_mib", "fwd_bwd_peak_mib")}}]
-
-
 # --------------------------------------------------------------------------- driver
 
 
@@ -462,15 +284,6 @@ MODEL_COLUMNS = (
     Column("saved_for_backward_mib", "saved for bwd MiB", ",.0f"),
     Column("train_peak_mib", "train peak MiB", ",.0f"),
 )
-SCAN_COLUMNS = (
-    Column("impl", "scan"),
-    Column("forward_ms", "forward ms", ",.2f"),
-    Column("fwd_bwd_ms", "fwd+bwd ms", ",.2f"),
-    Column("saved_for_backward_mib", "saved for bwd MiB", ",.1f"),
-    Column("fwd_bwd_peak_mib", "fwd+bwd peak MiB", ",.1f"),
-)
-
-
 def run(*, quick: bool = False, data: str = "sim_round", combos=COMBOS, baselines=BASELINES,
         sizes: Sizes | None = None, threads: int | None = None, log=print) -> dict:
     """Run the model benchmark; returns ``{"machine", "sizes", "models", "scan"}``."""
@@ -528,15 +341,7 @@ def report(result: dict) -> str:
                + (", fresh process per model" if s["isolate"] else ", in-process") + "): activations, autograd "
                "temporaries, gradients, Adam state, allocator overhead."),
     )
-    scan = render(
-        result["scan"], SCAN_COLUMNS,
-        title=(f"Selective scan on CPU, batch {s['scan_batch']} x d_inner {s['scan_d_inner']} x T {s['scan_len']} x "
-               f"d_state {s['scan_d_state']} (median of {s['scan_reps']}); same inputs"),
-        notes=(f"outputs agree: max |dy| {result['scan'][0]['max_abs_dy']:.2e}, max relative |dgrad| "
-               f"{result['scan'][0]['max_rel_dgrad']:.2e}; peak = VmHWM - VmRSS over the first fwd+bwd"
-               + (" in a fresh process per implementation." if s["isolate"] else " (in-process)."),),
-    )
-    return f"{models}\n\n{scan}"
+    return f"{models}\n\n{report_scan(result['scan'], s)}"
 
 
 def main(argv: list[str] | None = None) -> dict | None:
@@ -554,9 +359,6 @@ def main(argv: list[str] | None = None) -> dict | None:
         sizes = Sizes(**{**job["sizes"], "overrides": tuple(job["sizes"]["overrides"])})
         if sizes.threads:
             torch.set_num_threads(sizes.threads)
-        if "scan" in job:
-            print(json.dumps({"fwd_bwd_peak_mib": scan_peak(job["scan"], sizes)}), flush=True)
-            return None
         spec = dict(job["spec"])
         data = spec.pop("data")
         print(json.dumps(bench_one(data=data, sizes=sizes, **spec)), flush=True)

@@ -35,10 +35,10 @@ torch.set_num_threads(threads)
 torch.manual_seed(0)
 from trajpred.bench import median_time
 from trajpred.bench.model import QUICK, build_model, compose_model_config, make_train_step, model_overrides
-from trajpred.bench.model import synthetic_batch
+from trajpred.data.synthetic import highway_batch
 cfg = compose_model_config(data="sim_highway", model=model, overrides=model_overrides(QUICK, model) if quick else ())
 net = build_model(cfg)
-batch = synthetic_batch(samples=8 if quick else 64, nodes=11, obs_len=int(cfg.data.obs_len),
+batch = highway_batch(samples=8 if quick else 64, nodes=11, obs_len=int(cfg.data.obs_len),
                         pred_len=int(cfg.data.pred_len), dt=0.2, seed=1)
 step = make_train_step(net, batch, [p for p in net.parameters() if p.requires_grad], name=model)
 print(json.dumps({"step_s": median_time(step, reps=steps, warmup=1)[0]}))
