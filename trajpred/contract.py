@@ -20,6 +20,9 @@ from trajpred.errors import DataError
 NODE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay", "heading", "ctx0", "ctx1")
 #: Names of the future channels in ``Data.y``, in order.
 FUTURE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay")
+#: The agent state ``s`` the proposed model's dynamics roll out (position, velocity): the first node features.
+STATE_FEATURES: tuple[str, ...] = NODE_FEATURES[:4]
+STATE_DIM = len(STATE_FEATURES)
 
 
 def check_current_state(obs_mask: Tensor) -> None:

@@ -31,11 +31,11 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv
 
+from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus
 
-STATE_DIM = 4
 
 
 def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:

@@ -23,10 +23,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.func import jacrev, vmap
 
+from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
 from trajpred.models.softplus import inv_softplus
 
-STATE_DIM = 4
 
 
 class Dynamics(nn.Module, ABC):
