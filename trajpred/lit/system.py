@@ -36,7 +36,7 @@ class PredictionSystem(L.LightningModule):
         optimizer: called on the model's parameters (``conf/optimizer``, a
             ``_partial_`` of a ``torch.optim`` class; default Adam, lr 1e-3).
         scheduler: ``None``, or called on the optimizer and stepped once per
-            epoch (``conf/scheduler``: exponential decay or cosine).
+            epoch (``conf/scheduler``: constant, exponential decay or cosine).
         warmup_epochs: epochs of point loss before the NLL.
         warmup_loss: that point loss: ``"mse"``, ``"huber"`` or ``"l2"`` (the
             mean Euclidean error, ADE itself); also the loss of point predictors
