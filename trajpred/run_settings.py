@@ -10,10 +10,16 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from trajpred.registry import PART_GROUPS
+
 #: Settings that say where or how visibly a run works, not what it computes: a finished run with
 #: other values of these is still the same run.
 PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "data.raw_dir", "data.num_workers",
                   "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
+#: Top-level nodes that state nothing of their own: ``horizon`` is derived from ``data.*``, and the part
+#: groups (``encoder``, ``decoder``, ``dynamics``) reach a run only through ``model.*`` (resolved there for
+#: the proposed model; never built by a baseline, whose run they must not invalidate).
+DERIVED_SETTINGS = ("horizon", *PART_GROUPS)
 #: The value shown for a setting one side does not have.
 ABSENT = "<absent>"
 #: Settings added after runs were made, with the value that reproduces what those runs computed: a finished
@@ -22,7 +28,8 @@ ABSENT = "<absent>"
 BEFORE_IT_EXISTED: dict[str, object] = {
     "data.augment_rotation": False,
     "model.comoving": False,
-    "dynamics.damping_init": None,
+    "model.dynamics.damping_init": None,
+    "system.nll_trains_mean": True,
 }
 
 
@@ -43,11 +50,31 @@ def comparable(cfg: DictConfig) -> dict[str, object]:
     """The resolved settings of a run config, flattened, without the place settings.
 
     The logger is dropped before resolving: its save dir interpolates Hydra's
-    runtime output dir, which a sweep composing a job's config does not have.
+    runtime output dir, which a sweep composing a job's config does not have;
+    so are the :data:`DERIVED_SETTINGS`.
     """
     node = {k: cfg[k] for k in cfg if k != "logger"}  # reading keys leaves cfg (and its struct flag) as it is
-    return {k: v for k, v in _flat(OmegaConf.to_container(OmegaConf.create(node), resolve=True)).items()
-            if not _is_place(k)}
+    resolved = OmegaConf.to_container(OmegaConf.create(node), resolve=True)
+    resolved = {k: v for k, v in resolved.items() if k not in DERIVED_SETTINGS}
+    return {k: v for k, v in _flat(resolved).items() if not _is_place(k)}
+
+
+def _upgrade_optimiser(old: dict[str, object]) -> None:
+    """An old run's ``system.lr``/``weight_decay``/``lr_decay`` as the optimizer/scheduler groups
+    that compute the same (Adam; no decay = the constant scheduler, else exponential), in place."""
+    if "system.lr" not in old or "system.optimizer._target_" in old:
+        return
+    old.update({"system.optimizer._target_": "torch.optim.Adam", "system.optimizer._partial_": True,
+                "system.optimizer.lr": old.pop("system.lr"),
+                "system.optimizer.weight_decay": old.pop("system.weight_decay", 0.0)})
+    gamma = old.pop("system.lr_decay", 1.0)
+    if gamma == 1.0:
+        old.update({"system.scheduler._target_": "torch.optim.lr_scheduler.ConstantLR",
+                    "system.scheduler._partial_": True, "system.scheduler.factor": 1.0,
+                    "system.scheduler.total_iters": 0})
+    else:
+        old.update({"system.scheduler._target_": "torch.optim.lr_scheduler.ExponentialLR",
+                    "system.scheduler._partial_": True, "system.scheduler.gamma": gamma})
 
 
 def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
@@ -68,6 +95,7 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
     except Exception:  # unreadable: the settings it ran under are unknown, so it is not the same run
         return ["config.yaml: unreadable"]
     new = comparable(cfg)
+    _upgrade_optimiser(old)  # runs from before the optimizer/scheduler groups computed the same under new names
     for key, value in BEFORE_IT_EXISTED.items():
         if key in new and key not in old:
             old[key] = value

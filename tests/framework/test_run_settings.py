@@ -21,7 +21,7 @@ def test_value_changes_count_and_place_settings_do_not(tmp_path):
 
 def test_a_setting_added_later_matches_old_runs_only_at_its_old_behaviour(tmp_path):
     run = _finished(tmp_path, model={"hidden": 16})
-    assert BEFORE_IT_EXISTED["model.comoving"] is False
+    assert BEFORE_IT_EXISTED["model.comoving"] is False and BEFORE_IT_EXISTED["system.nll_trains_mean"] is True
     assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "comoving": False}}), run) == []
     assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "comoving": True}}), run) == [
         "model.comoving: False -> True"
@@ -38,3 +38,39 @@ def test_no_config_is_reused_and_an_unreadable_one_is_not(tmp_path):
     assert changed_settings(OmegaConf.create({"seed": 0}), tmp_path) == []
     (tmp_path / "config.yaml").write_text("seed: [unclosed\n")
     assert changed_settings(OmegaConf.create({"seed": 0}), tmp_path) == ["config.yaml: unreadable"]
+
+
+def test_a_run_from_before_the_optimiser_groups_is_the_same_run_under_their_names(tmp_path):
+    from trajpred.run_settings import comparable  # noqa: F401  (the flattening both sides go through)
+
+    old = {"system": {"lr": 0.002, "weight_decay": 0.0, "lr_decay": 0.9, "warmup_epochs": 1}}
+    run = _finished(tmp_path, **old)
+    same = {"system": {"warmup_epochs": 1,
+                       "optimizer": {"_target_": "torch.optim.Adam", "_partial_": True, "lr": 0.002, "weight_decay": 0.0},
+                       "scheduler": {"_target_": "torch.optim.lr_scheduler.ExponentialLR", "_partial_": True,
+                                     "gamma": 0.9}}}
+    assert changed_settings(OmegaConf.create(same), run) == []
+    other_lr = OmegaConf.create(same)
+    other_lr.system.optimizer.lr = 0.001
+    assert changed_settings(other_lr, run) == ["system.optimizer.lr: 0.002 -> 0.001"]
+    # no decay was the constant schedule
+    run = _finished(tmp_path, system={"lr": 1e-4, "weight_decay": 0.0, "lr_decay": 1.0})
+    constant = {"system": {"optimizer": {"_target_": "torch.optim.Adam", "_partial_": True, "lr": 1e-4,
+                                         "weight_decay": 0.0},
+                           "scheduler": {"_target_": "torch.optim.lr_scheduler.ConstantLR", "_partial_": True,
+                                         "factor": 1.0, "total_iters": 0}}}
+    assert changed_settings(OmegaConf.create(constant), run) == []
+    cosine = OmegaConf.create(constant)
+    cosine.system.scheduler = {"_target_": "torch.optim.lr_scheduler.CosineAnnealingLR", "_partial_": True,
+                               "T_max": 4, "eta_min": 0.0}
+    assert "system.scheduler._target_: torch.optim.lr_scheduler.ConstantLR -> " \
+           "torch.optim.lr_scheduler.CosineAnnealingLR" in changed_settings(cosine, run)
+
+
+def test_derived_and_unbuilt_part_nodes_never_make_a_different_run(tmp_path):
+    run = _finished(tmp_path, model={"_target_": "cv", "pred_len": 25}, encoder={"hidden": 32})
+    later = {"model": {"_target_": "cv", "pred_len": 25}, "encoder": {"hidden": 64}, "horizon": {"pred_len": 25}}
+    assert changed_settings(OmegaConf.create(later), run) == []  # CV never built an encoder
+    proposed = _finished(tmp_path, model={"encoder": {"hidden": 32}}, encoder={"hidden": 32})
+    wider = {"model": {"encoder": {"hidden": 64}}, "encoder": {"hidden": 64}}
+    assert changed_settings(OmegaConf.create(wider), proposed) == ["model.encoder.hidden: 32 -> 64"]
