@@ -12,10 +12,12 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
-
-import torch
+from typing import TYPE_CHECKING
 
 from trajpred import REPO_ROOT
+
+if TYPE_CHECKING:
+    import torch
 
 #: Repository root (``conf/`` lives here; the package is installed editable).
 CONF = REPO_ROOT / "conf"
@@ -127,6 +129,8 @@ class SavedTensors:
     def __init__(self, exclude=()) -> None:
         self._skip = {p.untyped_storage().data_ptr() for p in exclude}
         self._seen: dict[int, int] = {}
+        import torch  # here, not at module level: the thread benchmark's parent process never needs torch
+
         self._hooks = torch.autograd.graph.saved_tensors_hooks(self._pack, lambda t: t)
 
     def _pack(self, t: torch.Tensor) -> torch.Tensor:

@@ -134,7 +134,6 @@ def bench_scan(sizes: ScanSizes) -> list[dict]:
                     **{k: ratio(k) for k in ("forward_ms", "fwd_bwd_ms", "saved_for_backward_mib", "fwd_bwd_peak_mib")}}]
 
 
-
 SCAN_COLUMNS = (
     Column("impl", "scan"),
     Column("forward_ms", "forward ms", ",.2f"),
