@@ -168,19 +168,17 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
         results, best_val = fit_and_test(cfg, run_dir)
         record.status, record.metrics, record.best_val_ADE = "ok", {dataset: results}, best_val
         print(format_metrics(dataset, str(record.label), results))
-    except Exception as err:  # a failed sweep job must still leave its record
+    except Exception as err:  # a failed sweep job must still leave its record (written in finally, exits too)
         user = user_error(err)
         record.status = "failed"
         if user is not None:
             record.error = str(user)
             print(f"error: {user}", file=sys.stderr)
             if hc.mode != RunMode.MULTIRUN:
-                record.write(run_dir)
                 sys.exit(2)
             return record.to_json()
         record.error = f"{type(err).__name__}: {err}".splitlines()[0]
         if hc.mode != RunMode.MULTIRUN:
-            record.write(run_dir)
             raise
         traceback.print_exc()
     finally:
