@@ -14,8 +14,7 @@ class FitOffline(L.Callback):
     """
 
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        model = pl_module.model
-        if any(p.requires_grad for p in model.parameters()):
+        if pl_module.trainable:
             return
-        model.fit_offline(trainer.datamodule.train_dataloader())
+        pl_module.model.fit_offline(trainer.datamodule.train_dataloader())
         trainer.should_stop = True
