@@ -1,13 +1,8 @@
 """Rebuild the paper's Table 1 and Table 2 from run outputs.
 
 Run-output contract (written by the training code; this package only reads it):
-each run directory, anywhere below the given roots, holds a ``metrics.json``::
-
-    {"status": "ok" | "failed" | "running", "error": "one line" | null,
-     "table": "table1" | "table2" | null, "row": "H8" | "mtpgo" | ...,
-     "label": "...", "model": "...", "choices": {"data": ..., "encoder": ...,
-     "decoder": ..., "dynamics": ...}, "seed": 0, "scored": "all" | "target",
-     "git_commit": "...", "metrics": {dataset: {"ADE": float | null, ...}}}
+each run directory, anywhere below the given roots, holds a ``metrics.json``,
+the :class:`~trajpred.runs.record.RunRecord` (its schema, writer and reader).
 
 Rows are keyed by ``table`` + ``row`` from the JSON, never by directory names.
 
