@@ -22,8 +22,10 @@ def scene(
 
     ``late`` maps node -> first observed step (leading steps masked, features 0).
     """
+    # The product in float32, as these scenes always computed it, so the tests' draws stay bit-identical.
+    a = (torch.full((1,), accel) * torch.tensor([1.0, 0.3])).tolist()
     return synthetic_scene(nodes=n_nodes, obs_len=obs_len, pred_len=pred_len, dt=dt, generator=generator,
-                           accel=(torch.full((1,), accel) * torch.tensor([1.0, 0.3])).tolist(), late=late)
+                           accel=a, late=late)
 
 
 @pytest.fixture
