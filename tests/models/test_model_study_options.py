@@ -268,3 +268,55 @@ def test_comoving_needs_relative_state_and_damping_init_needs_kinematic():
                    dict(structure="kinematic", damping_init=float("nan"))):
         with pytest.raises(ConfigError, match="dynamics.damping_init"):
             LinearSSMDynamics(control_dim=4, **kwargs)
+
+
+def test_velocity_command_step_by_hand():
+    # v' = Bv u replaces the velocity, p' = p + dt v'; the step matrix keeps the position only.
+    dyn = LinearSSMDynamics(control_dim=2, structure="velocity").double()
+    dyn.B.data = torch.tensor([[1.0, 2.0], [0.0, -1.0]], dtype=torch.float64)
+    s = torch.tensor([[1.0, 2.0, 3.0, 4.0]], dtype=torch.float64)
+    u = torch.tensor([[0.5, -1.0]], dtype=torch.float64)
+    s_next, jac = dyn.step_and_jacobian(s, u, 0.25)
+    # v' = (0.5 - 2, 1) = (-1.5, 1); p' = (1 - 0.375, 2 + 0.25)
+    torch.testing.assert_close(s_next, torch.tensor([[0.625, 2.25, -1.5, 1.0]], dtype=torch.float64), rtol=0, atol=1e-15)
+    ref = torch.autograd.functional.jacobian(lambda x: dyn.step(x[None], u, 0.25)[0], s[0])
+    torch.testing.assert_close(jac[0], ref, rtol=0, atol=0)
+    assert jac[0].diagonal().tolist() == [1.0, 1.0, 0.0, 0.0]
+    assert set(dyn.matrices()) == {"Bv"}
+
+
+def test_velocity_command_model_is_seq2seq_parameterisation(scene_batch):
+    # In the co-moving frame: p_k = p0 + dt sum_{j<=k} (v0 + Bv u_{j-1}), with u the control driving each step.
+    torch.manual_seed(4)
+    model = ProposedModel(
+        encoder=functools.partial(MixedMambaEncoder, hidden=16, heads=2, relative=True),
+        decoder=functools.partial(GraphControlDecoder, hidden=16, heads=2, stable=True),
+        dynamics=functools.partial(LinearSSMDynamics, structure="velocity"),
+        pred_len=7, dt=0.2, control_dim=8, relative_state=True, comoving=True,
+    ).double()
+    batch = scene_batch(2, seed=6)
+    for key in ("x", "y", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    pred = model(batch)
+    p0, v0 = batch.x[:, -1, :2], batch.x[:, -1, 2:4]
+    vel = v0[:, None] + pred.extras["u"] @ model.dynamics.B.T  # [A, T, 2]
+    expected = p0[:, None] + 0.2 * vel.cumsum(dim=1)
+    torch.testing.assert_close(pred.mean, expected, rtol=0, atol=1e-12)
+    torch.testing.assert_close(pred.extras["state"][..., 2:], vel, rtol=0, atol=1e-12)
+    # the position covariance is a sum of the process noises' position blocks (the velocity is commanded)
+    q_pos = pred.extras["Q"][..., :2, :2].cumsum(dim=1)
+    torch.testing.assert_close(pred.cov, q_pos + model.p0 * torch.eye(2, dtype=torch.float64), rtol=1e-10, atol=1e-14)
+
+
+def test_velocity_command_needs_comoving_frame_and_euler():
+    from trajpred.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="dynamics.structure=velocity needs model.comoving=true"):
+        ProposedModel(encoder=functools.partial(SingleMambaEncoder, hidden=8, heads=1),
+                      decoder=functools.partial(NoGraphControlDecoder, hidden=8),
+                      dynamics=functools.partial(LinearSSMDynamics, structure="velocity"),
+                      pred_len=2, dt=0.2, control_dim=4, relative_state=True)
+    with pytest.raises(ConfigError, match="dynamics.integrator='heun' with dynamics.structure=velocity"):
+        LinearSSMDynamics(control_dim=4, structure="velocity", integrator="heun")
+    with pytest.raises(ConfigError, match="dynamics.damping_init"):
+        LinearSSMDynamics(control_dim=4, structure="velocity", damping_init=1.0)

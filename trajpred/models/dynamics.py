@@ -111,6 +111,17 @@ class LinearSSMDynamics(Dynamics):
             commanded velocity change, ``dv/dt = B u - d v`` is the first-order
             velocity lag of the social-force model (relaxation time ``1/d``,
             about 0.5 s for pedestrians, Helbing & Molnar 1995).
+            ``"velocity"``: the control commands the next velocity, a
+            discrete-time linear system with no continuous-time ``A``:
+            ``v_{t+1} = B_v u_t``, ``p_{t+1} = p_t + v_{t+1} dt`` (step matrix
+            ``diag(1, 1, 0, 0)``, ``B_v`` [2, d_u]). In the model's co-moving
+            frame (``ProposedModel(comoving=True)``, required) ``v`` is the
+            deviation from the last observed velocity, so the control is
+            what Seq2Seq's decoder outputs each step, ``v_k = v_0 + head(h_k)``:
+            a biased control costs position error linearly in the horizon
+            and moves the position at the first step already (under the
+            acceleration structures, step 1 is constant velocity whatever
+            the control). Euler only.
         integrator: ``"euler"`` (the paper), ``"heun"`` or ``"rk4"``, the
             control held over the step. The EKF Jacobian is the exact one of
             the chosen step: ``I + hA``, ``+ (hA)^2/2`` (Heun), ``+ (hA)^3/6 +
@@ -121,7 +132,7 @@ class LinearSSMDynamics(Dynamics):
         s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
     """
 
-    STRUCTURES = ("free", "kinematic")
+    STRUCTURES = ("free", "kinematic", "velocity")
 
     def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free",
                  integrator: str = "euler", damping_init: float | None = None) -> None:
@@ -135,6 +146,14 @@ class LinearSSMDynamics(Dynamics):
             raise ConfigError(
                 f"dynamics.damping_init={damping_init!r}: expected a damping > 0 (1/s), with dynamics.structure=kinematic"
             )
+        if structure == "velocity":
+            if integrator != "euler":
+                raise ConfigError(
+                    f"dynamics.integrator={integrator!r} with dynamics.structure=velocity: a velocity command is a "
+                    "discrete step (no ODE to integrate); expected integrator=euler"
+                )
+            self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale)[2:])
+            return
         if structure == "free":
             self.A = nn.Parameter(double_integrator())
         else:
@@ -143,12 +162,19 @@ class LinearSSMDynamics(Dynamics):
         self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale))
 
     @property
+    def velocity_command(self) -> bool:
+        """Whether the control sets the velocity (``structure="velocity"``) rather than driving its derivative."""
+        return self.structure == "velocity"
+
+    @property
     def damping(self) -> Tensor:
         """Velocity damping ``d`` [2] (1/s) of the kinematic structure."""
         return F.softplus(self.raw_damping)
 
     def system_matrix(self, dt: float | None = None) -> Tensor:
         """``A`` [4, 4]; for the kinematic structure with ``d dt`` capped at 2 when ``dt`` is given."""
+        if self.velocity_command:
+            raise ConfigError("dynamics.structure=velocity is a discrete step: it has no continuous-time A")
         if self.structure == "free":
             return self.A
         d = self.damping if dt is None else torch.clamp(self.damping, max=2.0 / dt)
@@ -157,14 +183,20 @@ class LinearSSMDynamics(Dynamics):
 
     def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """One step ``psi(s, u)`` of the chosen integrator."""
+        if self.velocity_command:
+            v = u @ self.B.T
+            return torch.cat([s[:, :2] + dt * v, v], dim=-1)
         a = self.system_matrix(dt)
         bu = u @ self.B.T
         return integrate(lambda x, _u: x @ a.T + bu, s, u, dt, self.integrator)
 
     def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """``d psi / d s`` (analytic: the integrator's polynomial in ``hA``), broadcast to [A, 4, 4]."""
-        ha = self.system_matrix(dt) * dt
         eye = torch.eye(STATE_DIM, dtype=s.dtype, device=s.device)
+        if self.velocity_command:  # the velocity is replaced, the position kept
+            keep = torch.diag(torch.tensor([1.0, 1.0, 0.0, 0.0], dtype=s.dtype, device=s.device))
+            return keep.expand(s.shape[0], STATE_DIM, STATE_DIM)
+        ha = self.system_matrix(dt) * dt
         order = {"euler": 1, "heun": 2, "rk4": 4}[self.integrator]
         jac, term = eye, eye
         for k in range(1, order + 1):
@@ -176,7 +208,9 @@ class LinearSSMDynamics(Dynamics):
         return self.step(s, u, dt), self.jacobian(s, u, dt)
 
     def matrices(self) -> dict[str, Tensor]:
-        """Learned ``A`` [4, 4] and ``B`` [4, d_u] (for interpretability export)."""
+        """Learned ``A`` [4, 4] and ``B`` [4, d_u], or the velocity command's ``Bv`` [2, d_u] (interpretability export)."""
+        if self.velocity_command:
+            return {"Bv": self.B}
         return {"A": self.system_matrix(), "B": self.B}
 
 

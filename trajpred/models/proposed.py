@@ -63,6 +63,8 @@ class ProposedModel(TrajectoryModel):
             control becomes a commanded velocity change whose position error
             grows linearly, not quadratically, with the horizon. The frame
             shift is deterministic, so the EKF covariance is unchanged.
+            Required by the velocity-command dynamics
+            (``dynamics.structure=velocity``).
 
     Shapes (A = batch.num_nodes, T = pred_len):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -99,6 +101,11 @@ class ProposedModel(TrajectoryModel):
         if comoving and not relative_state:
             raise ConfigError("model.comoving=true needs model.relative_state=true (the co-moving frame is relative)")
         self.comoving = bool(comoving)
+        if getattr(self.dynamics, "velocity_command", False) and not self.comoving:
+            raise ConfigError(
+                "dynamics.structure=velocity needs model.comoving=true (the control commands the deviation from the "
+                "last observed velocity; in a fixed frame it would have to carry the velocity itself)"
+            )
 
     def forward(self, batch) -> Prediction:
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""

@@ -48,6 +48,7 @@ FORMAT = "trajpred.export/1"
 MATRIX_NOTES: dict[str, str] = {
     "A": "state matrix of the linear SSM, continuous time: s_{t+1} = s_t + (A s_t + B u_t) dt, s = (px, py, vx, vy)",
     "B": "control matrix of the linear SSM: how each control channel drives (px, py, vx, vy)",
+    "Bv": "velocity command of the linear SSM (discrete): v_{t+1} = Bv u_t in the co-moving frame, p_{t+1} = p_t + v_{t+1} dt",
     "A1": ("Koopman state matrix on the lifted state phi(s) = [s || MLP(s)]: "
            "s_{t+1} = s_t + (C A1 phi(s_t) + C B1 u_t) dt"),
     "B1": "Koopman control matrix on the lifted state",
