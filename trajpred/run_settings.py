@@ -59,22 +59,31 @@ def comparable(cfg: DictConfig) -> dict[str, object]:
     return {k: v for k, v in _flat(resolved).items() if not _is_place(k)}
 
 
+def upgrade_system(system: dict) -> dict:
+    """An old run's ``system`` node with its ``lr``/``weight_decay``/``lr_decay`` as the optimizer and
+    scheduler groups that compute the same (Adam; no decay = the constant scheduler, else exponential);
+    a node that already has them, unchanged. Shapes: a plain (resolved) dict -> a new dict."""
+    if "lr" not in system or "optimizer" in system:
+        return system
+    new = dict(system)
+    new["optimizer"] = {"_target_": "torch.optim.Adam", "_partial_": True, "lr": new.pop("lr"),
+                        "weight_decay": new.pop("weight_decay", 0.0)}
+    gamma = new.pop("lr_decay", 1.0)
+    if gamma == 1.0:
+        new["scheduler"] = {"_target_": "torch.optim.lr_scheduler.ConstantLR", "_partial_": True,
+                            "factor": 1.0, "total_iters": 0}
+    else:
+        new["scheduler"] = {"_target_": "torch.optim.lr_scheduler.ExponentialLR", "_partial_": True, "gamma": gamma}
+    return new
+
+
 def _upgrade_optimiser(old: dict[str, object]) -> None:
-    """An old run's ``system.lr``/``weight_decay``/``lr_decay`` as the optimizer/scheduler groups
-    that compute the same (Adam; no decay = the constant scheduler, else exponential), in place."""
+    """:func:`upgrade_system` on the flattened settings, in place."""
     if "system.lr" not in old or "system.optimizer._target_" in old:
         return
-    old.update({"system.optimizer._target_": "torch.optim.Adam", "system.optimizer._partial_": True,
-                "system.optimizer.lr": old.pop("system.lr"),
-                "system.optimizer.weight_decay": old.pop("system.weight_decay", 0.0)})
-    gamma = old.pop("system.lr_decay", 1.0)
-    if gamma == 1.0:
-        old.update({"system.scheduler._target_": "torch.optim.lr_scheduler.ConstantLR",
-                    "system.scheduler._partial_": True, "system.scheduler.factor": 1.0,
-                    "system.scheduler.total_iters": 0})
-    else:
-        old.update({"system.scheduler._target_": "torch.optim.lr_scheduler.ExponentialLR",
-                    "system.scheduler._partial_": True, "system.scheduler.gamma": gamma})
+    names = ("lr", "weight_decay", "lr_decay")
+    legacy = {name: old.pop(f"system.{name}") for name in names if f"system.{name}" in old}
+    old.update(_flat(upgrade_system(legacy), "system."))
 
 
 def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:

@@ -272,3 +272,27 @@ def test_export_of_the_default_model_gives_its_effective_stable_matrices(default
     dt = 0.2
     assert torch.linalg.eigvals(torch.eye(4, dtype=torch.float64) + a * dt).abs().max() <= 1 + 1e-9
     assert torch.linalg.matrix_norm(a3, ord=2) <= 1 + 1e-6
+
+
+def test_a_run_from_before_the_optimiser_groups_loads_with_what_it_trained_under(default_run, tmp_path):
+    # Such a run's config says system.lr / weight_decay / lr_decay; loading it must not fail on the old names.
+    import shutil
+
+    from trajpred.runs.load import first_scenes, load_run, predict_scenes
+
+    old = tmp_path / "old_run"
+    shutil.copytree(default_run, old)
+    cfg = yaml.safe_load((old / "config.yaml").read_text())
+    cfg["system"].pop("optimizer")
+    cfg["system"].pop("scheduler")
+    cfg["system"].update(lr=3e-3, weight_decay=1e-5, lr_decay=0.9)
+    (old / "config.yaml").write_text(yaml.safe_dump(cfg))
+    _, dm, system = load_run(old)
+    optimizer = system.configure_optimizers()
+    adam, sched = optimizer["optimizer"], optimizer["lr_scheduler"]["scheduler"]
+    assert isinstance(adam, torch.optim.Adam) and adam.defaults["lr"] == 3e-3 and adam.defaults["weight_decay"] == 1e-5
+    assert isinstance(sched, torch.optim.lr_scheduler.ExponentialLR) and sched.gamma == 0.9
+    _, dm_new, system_new = load_run(default_run)
+    (_, sample), = first_scenes(dm, 1)
+    (a,), (b,) = predict_scenes(system, [sample]), predict_scenes(system_new, [sample])
+    torch.testing.assert_close(a.mean, b.mean, rtol=0, atol=0)

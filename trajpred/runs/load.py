@@ -32,6 +32,7 @@ from trajpred import REPO_ROOT
 import trajpred.config  # noqa: F401  (registers the ${tp.*} resolvers, should a config still use them)
 from trajpred.errors import TrajpredError
 from trajpred.contract import Prediction
+from trajpred.run_settings import upgrade_system
 from trajpred.runs.record import RunRecord
 
 
@@ -227,7 +228,9 @@ def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_di
     for split in splits:
         datamodule.datasets[split] = ShardDataset(datamodule.processed_dir, split)
 
-    system = _instantiate(cfg.system, model=_instantiate(cfg.model))
+    # a run from before the optimizer/scheduler groups names its learning rate the old way
+    system_cfg = OmegaConf.create(upgrade_system(OmegaConf.to_container(cfg.system, resolve=True)))
+    system = _instantiate(system_cfg, model=_instantiate(cfg.model))
     state = _load_state(ckpt)
     if not isinstance(state.get("state_dict"), dict):
         raise TrajpredError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
