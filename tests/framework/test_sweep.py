@@ -31,6 +31,31 @@ def sweep(out: Path, raw: Path, cache: Path, *extra: str) -> subprocess.Complete
     return subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=1200)
 
 
+def test_the_sweep_finds_the_finished_runs_whose_settings_changed(tmp_path):
+    # The sweep's own check (the end-to-end run below is slow): a finished run's config.yaml as the sweep
+    # composes it is up to date; the same run asked with another setting, or a config that does not compose, is not.
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from trajpred.sweep import stale_runs
+
+    rows = experiments("table1")
+    extra = ["data.stride=25"]
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        for row in ("cv", "ca"):
+            cfg = compose("train", overrides=[f"experiment={rows[row]}", "data=round", "seed=0", "preset=tiny", *extra])
+            run_dir = tmp_path / "round" / row / "seed0"
+            run_dir.mkdir(parents=True)
+            OmegaConf.save(cfg, run_dir / "config.yaml")
+    finished = [("round", "cv", 0), ("round", "ca", 0)]
+    assert stale_runs(finished, rows=rows, out=tmp_path, preset="tiny", extra=extra) == set()
+    assert stale_runs(finished, rows=rows, out=tmp_path, preset="tiny",
+                      extra=[*extra, "system.miss_threshold=1.0"]) == set(finished)
+    assert stale_runs(finished[:1], rows=rows, out=tmp_path, preset="quick", extra=extra) == set(finished[:1])
+    assert stale_runs(finished[:1], rows=rows, out=tmp_path, preset="tiny", extra=["no_such_key=1"]) == set(finished[:1])
+
+
+@pytest.mark.slow
 def test_a_finished_sweep_trains_again_only_the_runs_whose_settings_changed(raw, tmp_path):
     out = tmp_path / "t1"
     args = [sys.executable, "-m", "trajpred.sweep", "table1", "--rows", "cv,ca", "--datasets", "round", "--seeds", "0",

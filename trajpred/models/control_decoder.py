@@ -99,7 +99,7 @@ class _ControlDecoder(nn.Module, ABC):
         """The control-evolution input ``g(s_t, u_t)`` [A, g_dim] of eq. 14."""
 
     def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor,
-                blocks: DenseBlocks | None = None) -> Tensor:
+                blocks: DenseBlocks | None = None, a3: Tensor | None = None) -> Tensor:
         """One control step, eq. 14.
 
         Args:
@@ -111,6 +111,9 @@ class _ControlDecoder(nn.Module, ABC):
             blocks: the samples' dense layout, given when ``edge_index`` is
                 their complete graphs (the graph decoder then attends on
                 dense blocks, the same function); None: the edge list.
+            a3: :meth:`transition`'s value, when the caller steps many times
+                with the same weights (with ``stable`` it is a spectral
+                norm, an SVD); None: computed here.
 
         Returns:
             ``u_{t+1}`` [A, d_u].
@@ -118,7 +121,8 @@ class _ControlDecoder(nn.Module, ABC):
         g = self.g(s, u, s_ref, edge_index, blocks)
         if self.stable:
             g = torch.tanh(g)
-        return u @ self.transition().T + g @ self.B3.T
+        a3 = self.transition() if a3 is None else a3
+        return u @ a3.T + g @ self.B3.T
 
     def transition(self) -> Tensor:
         """``A3`` [d_u, d_u]; with ``stable``, ``W / max(1, ||W||_2)``: spectral norm, hence radius, <= 1."""

@@ -12,7 +12,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor, nn
 
-from trajpred.contract import TrajectoryModel, check_current_state
+from trajpred.contract import STATE_DIM, TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
@@ -126,25 +126,31 @@ class ProposedModel(TrajectoryModel):
         s_ref = x[:, -1, :4]
         offset = self._frame_offset(s_ref)
         s = s_ref - offset(0)
-        P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
-        states, covs, controls, noises = [], [], [], []
+        a3 = self.decoder.transition()  # constant over the rollout (with `stable`, a spectral norm: one SVD, not T)
+        states, controls, jacobians = [], [], []
         for k in range(self.pred_len):
-            Q = self.decoder.process_noise(u)
             s_next, F = self.dynamics.step_and_jacobian(s, u, self.dt)
-            P = ekf_predict(P, F, Q)
             states.append(s_next + offset(k + 1))
-            covs.append(P)
             controls.append(u)
-            noises.append(Q)
+            jacobians.append(F)
             if k + 1 < self.pred_len:
-                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks)
+                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks, a3=a3)
             s = s_next
+        # The covariance never feeds back into the mean: its recursion runs after the mean's, the process
+        # noise of all steps in one batch.
+        u_all = torch.stack(controls, dim=1)  # [A, T, d_u]
+        Q_all = self.decoder.process_noise(u_all.flatten(0, 1)).view(*u_all.shape[:2], STATE_DIM, STATE_DIM)
+        P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
+        covs = []
+        for k, F in enumerate(jacobians):
+            P = ekf_predict(P, F, Q_all[:, k])
+            covs.append(P)
         state = torch.stack(states, dim=1)
         P_all = torch.stack(covs, dim=1)
         return Prediction(
             mean=state[..., :2],
             cov=position_covariance(P_all),
-            extras={"u": torch.stack(controls, dim=1), "Q": torch.stack(noises, dim=1), "state": state, "P": P_all},
+            extras={"u": u_all, "Q": Q_all, "state": state, "P": P_all},
         )
 
     def _frame_offset(self, s_ref: Tensor) -> Callable[[int], Tensor]:
