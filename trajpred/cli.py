@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "rescore": ("trajpred.runs.rescore", "score finished runs again from their checkpoints"),
     "export": ("trajpred.runs.export", "write a run's test predictions to a file"),
     "plot": ("trajpred.runs.plot", "figures of a run, or compare runs"),
+    "horizon": ("trajpred.runs.horizon", "runs' test error at each predicted step (where in the horizon one wins)"),
     "bench": ("trajpred.bench.{}", "benchmarks: trajpred bench data|model|threads [args]"),
 }
 BENCHES = ("data", "model", "threads")

@@ -296,3 +296,34 @@ def test_a_run_from_before_the_optimiser_groups_loads_with_what_it_trained_under
     (_, sample), = first_scenes(dm, 1)
     (a,), (b,) = predict_scenes(system, [sample]), predict_scenes(system_new, [sample])
     torch.testing.assert_close(a.mean, b.mean, rtol=0, atol=0)
+
+
+def test_step_errors_by_hand():
+    from trajpred.runs.horizon import step_errors
+
+    pred = torch.tensor([[[0.0, 0.0], [3.0, 4.0]], [[1.0, 0.0], [9.0, 9.0]]])
+    target = torch.zeros(2, 2, 2)
+    mask = torch.tensor([[True, True], [True, False]])
+    total, count = step_errors(pred, target, mask)
+    assert total.tolist() == [1.0, 5.0] and count.tolist() == [2.0, 1.0]  # the masked (9, 9) never counts
+
+
+def test_horizon_curve_is_the_per_step_error_of_the_runs_predictions(default_run, capsys):
+    from trajpred.runs.horizon import horizon_curve, main
+    from trajpred.runs.load import load_run, predict_scenes
+
+    curve = horizon_curve(default_run, batch_size=3)
+    _, dm, system = load_run(default_run)
+    samples = [dm.datasets["test"][i] for i in range(len(dm.datasets["test"]))]
+    total = torch.zeros(curve.shape[0], dtype=torch.float64)
+    count = torch.zeros_like(total)
+    for sample, pred in zip(samples, predict_scenes(system, samples)):
+        m = sample.fut_mask
+        err = (pred.mean.double() - sample.y[..., :2].double()).norm(dim=-1)
+        total += (err * m).sum(0)
+        count += m.sum(0)
+    torch.testing.assert_close(curve, total / count, rtol=1e-6, atol=1e-6)
+    assert main([str(default_run), "--every", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "step 10" in out and f"step {curve.shape[0]}" in out and f"{float(curve[9]):.3f}" in out
+    assert main([str(default_run), "--every", "0"]) == 2

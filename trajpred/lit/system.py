@@ -111,11 +111,13 @@ class PredictionSystem(L.LightningModule):
         self.log(f"{stage}/loss", loss, batch_size=n, prog_bar=True, on_step=stage == "train", on_epoch=True,
                  sync_dist=True)  # one process: a no-op; DDP: the epoch loss over all ranks
         if stage != "train":
-            mask = batch.fut_mask
-            if self.scored == "target":
-                mask = mask & batch.target_mask[:, None]
-            self.metrics[stage].update(pred.detach(), batch.y[..., :2], mask)  # each metric reads what it needs
+            self.metrics[stage].update(pred.detach(), batch.y[..., :2], self.scored_mask(batch))  # each metric reads what it needs
         return loss
+
+    def scored_mask(self, batch) -> Tensor:
+        """The future steps the metrics score [A, T]: every agent's valid steps, or the targets' only."""
+        mask = batch.fut_mask
+        return mask & batch.target_mask[:, None] if self.scored == "target" else mask
 
     def training_step(self, batch, batch_idx: int) -> Tensor:
         return self._step(batch, "train")

@@ -1,0 +1,81 @@
+"""Displacement error per predicted step of finished runs: where in the horizon a model wins or loses.
+
+``python -m trajpred.runs.horizon RUN [RUN ...] [--every K] [--cache-dir DIR]``
+
+For each run directory, the test split's mean Euclidean error at every future
+step ``k`` over the agents the run's metrics score there (``system.scored``),
+from its best checkpoint (:func:`~trajpred.runs.load.load_run`). ADE averages
+each agent's steps first, so the mean of these curves weighs agents with long
+futures more; the curve is for comparing runs on the same data, step by step.
+Prints one line per run, the error every ``K`` steps and at the last one.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+from torch import Tensor
+from torch_geometric.data import Batch
+
+from trajpred.errors import TrajpredError
+from trajpred.metrics.functional import _masked_errors, _norm2
+from trajpred.runs.load import load_run
+from trajpred.text_table import Column, render
+
+
+def step_errors(pred: Tensor, target: Tensor, mask: Tensor) -> tuple[Tensor, Tensor]:
+    r"""Summed error and count per future step, float64.
+
+    .. math:: e_k = \sum_a m_{a,k} \lVert \hat p_{a,k} - p_{a,k} \rVert_2, \qquad n_k = \sum_a m_{a,k}
+
+    Shapes:
+        pred, target: [A, T, 2]; mask: [A, T] bool. returns: ([T], [T]).
+    """
+    err = _norm2(_masked_errors(pred, target, mask))
+    return err.sum(0), mask.sum(0).to(torch.float64)
+
+
+@torch.no_grad()
+def horizon_curve(run_dir: str | Path, *, cache_dir: str | None = None, batch_size: int = 256) -> Tensor:
+    """Mean error per future step [T] (m) of a run on its test split; NaN where no agent is scored."""
+    _, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
+    ds = datamodule.datasets["test"]
+    total = count = None
+    for lo in range(0, len(ds), batch_size):
+        batch = Batch.from_data_list([ds[i] for i in range(lo, min(lo + batch_size, len(ds)))])
+        e, n = step_errors(system(batch).mean, batch.y[..., :2], system.scored_mask(batch))
+        total, count = (e, n) if total is None else (total + e, count + n)
+    if total is None:
+        raise TrajpredError(f"{run_dir}: the test split is empty")
+    return torch.where(count > 0, total / count.clamp(min=1), float("nan"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m trajpred.runs.horizon", description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dirs", nargs="+", help="run directories written by run.py")
+    parser.add_argument("--every", type=int, default=5, help="print every K-th step (and the last)")
+    parser.add_argument("--cache-dir", default=None, help="override the runs' data.cache_dir")
+    args = parser.parse_args(argv)
+    if args.every < 1:
+        print(f"error: --every={args.every}: expected a positive number of steps", file=sys.stderr)
+        return 2
+    curves, failed = {}, 0
+    for run_dir in args.run_dirs:
+        try:
+            curves[run_dir] = horizon_curve(run_dir, cache_dir=args.cache_dir)
+        except TrajpredError as err:
+            print(f"error: {err}", file=sys.stderr)
+            failed += 1
+    if curves:
+        length = max(len(c) for c in curves.values())
+        steps = sorted({*range(args.every - 1, length, args.every), length - 1})
+        columns = [Column("run", "run", "")] + [Column(f"k{k + 1}", f"step {k + 1}", ".3f") for k in steps]
+        rows = [{"run": str(run), **{f"k{k + 1}": float(c[k]) for k in steps if k < len(c)}} for run, c in curves.items()]
+        print(render(rows, columns))
+    return 2 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
