@@ -1,0 +1,31 @@
+# @package _global_
+# Model study, step 10 (d): 64 control channels instead of 16 on top of step 5. The control is the rollout's
+# only memory (Seq2Seq's decoder carries a 2 x 64 LSTM state), and H8 loses to Seq2Seq at the end of the
+# horizon while it wins its first half (python -m trajpred.runs.horizon).
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: false
+  control_dim: 64
+encoder:
+  relative: true
+  zero_head: false
+  expand: 4
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: null
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s10_control_64
+label: + 64 control channels (the rollout's memory)
