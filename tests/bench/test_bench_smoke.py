@@ -94,3 +94,15 @@ def test_importing_trajpred_sets_the_passive_wait_policy_unless_the_user_chose()
     theirs = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             env={**unset, "OMP_WAIT_POLICY": "ACTIVE"})
     assert theirs.stdout.strip() == "ACTIVE"
+
+
+@pytest.mark.slow
+def test_bench_compiled_latency_is_the_eager_function():
+    # torch.compile of the paper's model (tiny sizes): same predictions as eager, timed both ways.
+    from trajpred.bench.model import QUICK, bench_compiled
+
+    row = bench_compiled(data="sim_highway", model="proposed", encoder="mixed", decoder="graph", dynamics="ssm",
+                         sizes=QUICK)
+    assert row["max_abs_diff_m"] < 1e-4
+    assert row["eager_ms"] > 0 and row["compiled_ms"] > 0 and row["compile_s"] > 0
+    assert row["speedup"] == pytest.approx(row["eager_ms"] / row["compiled_ms"])

@@ -1,6 +1,6 @@
 """Model cost: parameters, training throughput, per-scene latency, peak memory.
 
-``python -m trajpred.bench.model [--quick] [--data sim_round] [--threads N] [--out results.json]``
+``python -m trajpred.bench.model [--quick] [--data sim_round] [--threads N] [--compile] [--out results.json]``
 
 For each of the 8 encoder x decoder x dynamics combinations of the proposed
 model (composed from ``conf/`` with Hydra, exactly as ``run.py`` would), on a
@@ -33,6 +33,11 @@ manual backward) against the plain sequential loop under autograd
 (:func:`~trajpred.models.mamba.selective_scan_reference`) on the same inputs,
 at the encoder's size: 1408 agents (128 x 11) x d_inner 256 x T 15 x d_state 10
 (time, saved-for-backward bytes and peak RSS, a fresh process per implementation).
+
+``--compile`` adds the inference latency of the proposed H8 (mixed/graph/ssm)
+and Seq2Seq after ``torch.compile`` (``compile=true`` of ``run.py``; inductor,
+static shapes here), beside the eager latency of the same process, and the
+seconds the first compiled call took.
 
 ``--threads N`` sets torch's intra-op threads (default: torch's, one per core).
 On a machine shared with other jobs, oversubscribed OpenMP threads can make
@@ -95,6 +100,13 @@ class Sizes:
     overrides: tuple[str, ...] = ()
     #: torch intra-op threads (None: torch's default, one per core).
     threads: int | None = None
+    #: Also time compiled inference (``--compile``) of :data:`COMPILED`.
+    compile: bool = False
+
+
+#: The models ``--compile`` times compiled: the paper's model and the baseline it is compared with most.
+COMPILED: tuple[dict, ...] = ({"model": "proposed", "encoder": "mixed", "decoder": "graph", "dynamics": "ssm"},
+                              {"model": "seq2seq", "encoder": None, "decoder": None, "dynamics": None})
 
 
 FULL = Sizes()
@@ -257,6 +269,38 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
     return row
 
 
+def bench_compiled(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
+                   sizes: Sizes) -> dict:
+    """Eager and ``torch.compile``d inference latency of one model on the same scene, in this process."""
+    torch.manual_seed(0)
+    cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
+                               dynamics=dynamics or "ssm", overrides=model_overrides(sizes, model))
+    net = build_model(cfg).eval()
+    scene = highway_batch(samples=1, nodes=sizes.nodes, obs_len=int(cfg.data.obs_len),
+                          pred_len=int(cfg.data.pred_len), dt=1.0 / float(cfg.data.sample_rate), seed=2)
+    with torch.no_grad():
+        eager_mean = net(scene).mean
+        eager_s, _ = median_time(lambda: net(scene), reps=sizes.latency_reps, warmup=sizes.latency_warmup)
+        net.compile(dynamic=False)
+        t0 = time.perf_counter()
+        compiled_mean = net(scene).mean
+        compile_s = time.perf_counter() - t0
+        compiled_s, _ = median_time(lambda: net(scene), reps=sizes.latency_reps, warmup=sizes.latency_warmup)
+    return {"model": model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}",
+            "eager_ms": 1e3 * eager_s, "compiled_ms": 1e3 * compiled_s, "speedup": eager_s / compiled_s,
+            "compile_s": compile_s, "max_abs_diff_m": float((compiled_mean - eager_mean).abs().max())}
+
+
+COMPILED_COLUMNS = (
+    Column("model", "model"),
+    Column("eager_ms", "eager ms/scene", ".2f"),
+    Column("compiled_ms", "compiled ms/scene", ".2f"),
+    Column("speedup", "speed-up", ".2f"),
+    Column("compile_s", "first call s", ".0f"),
+    Column("max_abs_diff_m", "max |diff| m", ".1e"),
+)
+
+
 def _bench_isolated(spec: dict, sizes: Sizes) -> dict:
     """:func:`bench_one` in a fresh interpreter (so peak memory is not shared across models)."""
     payload = json.dumps({"spec": spec, "sizes": sizes.__dict__})
@@ -285,11 +329,13 @@ MODEL_COLUMNS = (
     Column("train_peak_mib", "train peak MiB", ",.0f"),
 )
 def run(*, quick: bool = False, data: str = "sim_round", combos=COMBOS, baselines=BASELINES,
-        sizes: Sizes | None = None, threads: int | None = None, log=print) -> dict:
-    """Run the model benchmark; returns ``{"machine", "sizes", "models", "scan"}``."""
+        sizes: Sizes | None = None, threads: int | None = None, compile: bool = False, log=print) -> dict:
+    """Run the model benchmark; returns ``{"machine", "sizes", "models", "scan", "compiled"}``."""
     sizes = sizes or (QUICK if quick else FULL)
     if threads is not None:
         sizes = dataclasses.replace(sizes, threads=threads)
+    if compile:
+        sizes = dataclasses.replace(sizes, compile=True)
     previous_threads = torch.get_num_threads()
     if sizes.threads:
         torch.set_num_threads(sizes.threads)
@@ -312,8 +358,14 @@ def _run(*, data: str, combos, baselines, sizes: Sizes, log) -> dict:
         train = f"{row['train_samples_per_s']:.1f} train samples/s, " if "train_samples_per_s" in row else ""
         log(f"  {row['model']}: {train}{row['latency_ms']:.2f} ms/scene")
     scan = bench_scan(sizes)
+    compiled = []
+    for spec in COMPILED if sizes.compile else ():
+        row = (_bench_isolated({**spec, "data": data, "compiled": True}, sizes) if sizes.isolate
+               else bench_compiled(data=data, sizes=sizes, **spec))
+        compiled.append(row)
+        log(f"  {row['model']} compiled: {row['compiled_ms']:.2f} ms/scene (eager {row['eager_ms']:.2f})")
     return {"machine": info, "data": data, "sizes": sizes.__dict__, "models": rows, "scan": scan,
-            "wall_s": time.perf_counter() - t0}
+            "compiled": compiled, "wall_s": time.perf_counter() - t0}
 
 
 def report(result: dict) -> str:
@@ -341,7 +393,13 @@ def report(result: dict) -> str:
                + (", fresh process per model" if s["isolate"] else ", in-process") + "): activations, autograd "
                "temporaries, gradients, Adam state, allocator overhead."),
     )
-    return f"{models}\n\n{report_scan(result['scan'], s)}"
+    out = f"{models}\n\n{report_scan(result['scan'], s)}"
+    if result.get("compiled"):
+        out += "\n\n" + render(result["compiled"], COMPILED_COLUMNS,
+                               title="Inference after torch.compile (inductor, static shapes), same scene, same process",
+                               notes=("first call s: the compiling call; max |diff|: compiled against eager "
+                                      "predicted positions.",))
+    return out
 
 
 def main(argv: list[str] | None = None) -> dict | None:
@@ -351,6 +409,8 @@ def main(argv: list[str] | None = None) -> dict | None:
                         help="dataset config whose shapes (obs_len, pred_len, dt) the models get")
     parser.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core; "
                         "quick: 1)")
+    parser.add_argument("--compile", action="store_true", help="also time torch.compile'd inference of H8 and "
+                        "Seq2Seq (minutes of compiling)")
     parser.add_argument("--out", type=Path, help="also write the results as JSON (atomically)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -361,9 +421,10 @@ def main(argv: list[str] | None = None) -> dict | None:
             torch.set_num_threads(sizes.threads)
         spec = dict(job["spec"])
         data = spec.pop("data")
-        print(json.dumps(bench_one(data=data, sizes=sizes, **spec)), flush=True)
+        bench = bench_compiled if spec.pop("compiled", False) else bench_one
+        print(json.dumps(bench(data=data, sizes=sizes, **spec)), flush=True)
         return None
-    result = run(quick=args.quick, data=args.data, threads=args.threads)
+    result = run(quick=args.quick, data=args.data, threads=args.threads, compile=args.compile)
     print()
     print(report(result), flush=True)
     print(f"\n(total {result['wall_s']:.0f} s)")
