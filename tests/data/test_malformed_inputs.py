@@ -7,15 +7,16 @@ in the cache that a later run would trust. Then the input is repaired and the
 same cache must give the dataset a clean build gives.
 
 The runs are started together, two at a time, by one module fixture; each
-case's assertions are its own test.
+case's assertions are its own test. They run as forked children of one
+interpreter that imported the project once (``support.forked_cli``); the
+one-line errors of truly fresh interpreters are checked in
+``tests/framework/test_run.py``.
 """
 from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from support.forked_cli import run_many
 from support.synthetic import (
     write_eth_ucy_scene,
     write_highd_recording,
@@ -243,32 +245,26 @@ class Outcome:
     proc: subprocess.CompletedProcess
 
 
-def _run_case(case: Case, root: Path) -> Outcome:
+def _prepare_case(case: Case, root: Path) -> list[str]:
+    """Write the case's broken input under ``root``; the ``run.py`` arguments that read it."""
     raw, cache = root / "raw", root / "cache"
     WRITERS[case.source](raw)
     case.edit(raw)
-    cmd = [sys.executable, str(REPO / "run.py"), *data_overrides(case.source, raw, cache), "model=cv", "preset=tiny",
-           "threads=1", f"hydra.run.dir={root / 'run'}", *case.overrides]
-    return Outcome(raw, cache, subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600))
-
-
-#: Cases whose check another format's case already makes: run by ``make test-slow``, so ``make test``
-#: stays near 10 minutes (each case is a fresh ``python run.py``, about 5.5 s of imports).
-REPEATS = {"highd-infinite", "round-nan", "round-acceleration-beyond-bounds", "round-frame-rate-zero",
-           "round-renamed-column", "ind-not-a-number", "ind-zero-length", "interaction-zero-length",
-           "interaction-missing-column", "eth-non-utf8", "eth-empty-file", "highd-lane-markings"}
+    return [*data_overrides(case.source, raw, cache), "model=cv", "preset=tiny", "threads=1",
+            f"hydra.run.dir={root / 'run'}", *case.overrides]
 
 
 @pytest.fixture(scope="module")
 def outcomes(request, tmp_path_factory) -> dict[str, Outcome]:
-    """Run the cases this session selected (all of them under ``-m slow`` too)."""
+    """Run the cases this session selected."""
     selected = {item.callspec.params["case"].id for item in request.session.items
                 if hasattr(item, "callspec") and isinstance(item.callspec.params.get("case"), Case)}
     cases = [case for case in CASES if case.id in selected]
     roots = {case.id: tmp_path_factory.mktemp(case.id) for case in cases}
-    with ThreadPoolExecutor(max_workers=2) as pool:  # two CLI processes at a time: this machine has 2 cores
-        futures = {case.id: pool.submit(_run_case, case, roots[case.id]) for case in cases}
-        return {k: f.result() for k, f in futures.items()}
+    commands = [_prepare_case(case, roots[case.id]) for case in cases]
+    # one interpreter imports the project, each case is a forked `run.py` (two at a time: 2 cores)
+    procs = run_many(commands, jobs=2)
+    return {case.id: Outcome(roots[case.id] / "raw", roots[case.id] / "cache", proc) for case, proc in zip(cases, procs)}
 
 
 def _build(source: str, raw: Path, cache: Path) -> dict:
@@ -289,13 +285,10 @@ def clean_builds(tmp_path_factory) -> dict[str, dict]:
 
 
 def test_there_are_at_least_40_cases_over_all_five_sources_in_the_fast_suite():
-    assert len({c.id for c in CASES}) == len(CASES) and REPEATS <= {c.id for c in CASES}
-    fast = [c for c in CASES if c.id not in REPEATS]
-    assert len(fast) >= 40 and {c.source for c in fast} == set(WRITERS)
+    assert len({c.id for c in CASES}) == len(CASES) >= 40 and {c.source for c in CASES} == set(WRITERS)
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=[pytest.mark.slow] if c.id in REPEATS else [])
-                                  for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, id=c.id) for c in CASES])
 def test_malformed_input_is_one_line_exit_2_and_nothing_trusted(case: Case, outcomes, clean_builds):
     result = outcomes[case.id]
     proc = result.proc
