@@ -19,9 +19,6 @@ seed: 1234
 # torch CPU threads (null = torch's default, one per core; OpenMP waits passively, see trajpred/__init__.py,
 # so it stays fast beside other jobs: python -m trajpred.bench.threads).
 threads: null
-# torch.compile the model (inductor; dynamic shapes, as graph sizes vary per batch). Same function, same
-# checkpoints; pays off on long runs and GPUs: the first batches of each shape wait minutes for the compiler.
-compile: false
 # Resume training from a Lightning checkpoint (path), or null.
 ckpt_path: null
 # Where simulated / preprocessed data is cached (relative to the working directory).

@@ -26,7 +26,6 @@ ABSENT = "<absent>"
 #: run without the key is the same run as a request with this value (and only with it), so adding an option
 #: does not retrain every finished run. A setting missing here counts as changed whenever it is absent.
 BEFORE_IT_EXISTED: dict[str, object] = {
-    "compile": False,
     "data.augment_rotation": False,
     "model.comoving": False,
     "model.dynamics.damping_init": None,

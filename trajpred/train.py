@@ -73,8 +73,6 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     datamodule.prepare_data()
     datamodule.setup()
     model = instantiate(cfg.model)
-    if cfg.get("compile"):
-        model.compile(dynamic=True)  # in place: the state dict (checkpoints) keeps its keys
     system = instantiate(cfg.system, model=model)
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", monitor="val/ADE", mode="min", save_last=True,

@@ -124,19 +124,3 @@ def test_skip_if_done_reuses_a_finished_run_only_under_the_same_settings(raw_rou
     redone = json.loads((tmp_path / "cv_skip" / "metrics.json").read_text())
     assert redone["status"] == "ok" and redone["metrics"]["round"]["MR"] >= first["metrics"]["round"]["MR"]
 
-
-@pytest.mark.slow
-def test_compiled_model_trains_to_the_eager_metrics(raw_round, tmp_path):
-    # compile=true changes how the forward runs, not what it computes: same data, seed and steps give the
-    # same test metrics (to float32 summation order), and the checkpoint keeps the eager model's keys.
-    common = ["model=proposed", "encoder.hidden=16", "model.control_dim=8", "trainer.limit_train_batches=2",
-              "trainer.limit_val_batches=1", "trainer.limit_test_batches=1", "threads=1"]
-    records = {}
-    for flag in ("false", "true"):
-        proc = run(*round_overrides(raw_round, tmp_path, f"compile_{flag}"), *common, f"compile={flag}")
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        records[flag] = json.loads((tmp_path / f"compile_{flag}" / "metrics.json").read_text())["metrics"]["round"]
-    assert records["true"] == pytest.approx(records["false"], rel=1e-3, abs=1e-4)
-    keys = [set(torch.load(tmp_path / f"compile_{flag}" / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"])
-            for flag in ("false", "true")]
-    assert keys[0] == keys[1] and not any("_orig_mod" in k for k in keys[1])

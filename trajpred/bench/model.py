@@ -35,9 +35,9 @@ at the encoder's size: 1408 agents (128 x 11) x d_inner 256 x T 15 x d_state 10
 (time, saved-for-backward bytes and peak RSS, a fresh process per implementation).
 
 ``--compile`` adds the inference latency of the proposed H8 (mixed/graph/ssm)
-and Seq2Seq after ``torch.compile`` (``compile=true`` of ``run.py``; inductor,
-static shapes here), beside the eager latency of the same process, and the
-seconds the first compiled call took.
+and Seq2Seq after ``torch.compile`` (inductor, static shapes), beside the
+eager latency of the same process, and the seconds the first compiled call
+took.
 
 ``--threads N`` sets torch's intra-op threads (default: torch's, one per core).
 On a machine shared with other jobs, oversubscribed OpenMP threads can make
