@@ -31,6 +31,11 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.dynamics.damping_init": None,
     "system.nll_trains_mean": True,
 }
+#: Settings removed after runs were made, with the value at which those runs computed what the code does now:
+#: a finished run that has the key at this value is the same run as a request without it.
+AFTER_IT_WAS_REMOVED: dict[str, object] = {
+    "compile": False,  # a run.py option for one session (17 Dec 2026); eager is what every run computed
+}
 
 
 def _flat(node, prefix: str = "") -> dict[str, object]:
@@ -108,5 +113,8 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
     for key, value in BEFORE_IT_EXISTED.items():
         if key in new and key not in old:
             old[key] = value
+    for key, value in AFTER_IT_WAS_REMOVED.items():
+        if key in old and key not in new and old[key] == value:
+            del old[key]
     keys = sorted(k for k in set(old) | set(new) if old.get(k, ABSENT) != new.get(k, ABSENT))
     return [f"{k}: {old.get(k, ABSENT)} -> {new.get(k, ABSENT)}" for k in keys]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from omegaconf import OmegaConf
 
-from trajpred.run_settings import BEFORE_IT_EXISTED, changed_settings
+from trajpred.run_settings import AFTER_IT_WAS_REMOVED, BEFORE_IT_EXISTED, changed_settings
 
 
 def _finished(tmp_path, **settings):
@@ -32,6 +32,16 @@ def test_a_setting_added_later_matches_old_runs_only_at_its_old_behaviour(tmp_pa
     ]
     # a key the new request lacks is a change too
     assert changed_settings(OmegaConf.create({}), run) == ["model.hidden: 16 -> <absent>"]
+
+
+def test_a_removed_setting_matches_old_runs_only_at_what_the_code_does_now(tmp_path):
+    assert AFTER_IT_WAS_REMOVED["compile"] is False
+    (tmp_path / "eager").mkdir()
+    (tmp_path / "compiled").mkdir()
+    eager = _finished(tmp_path / "eager", model={"hidden": 16}, compile=False)
+    assert changed_settings(OmegaConf.create({"model": {"hidden": 16}}), eager) == []
+    compiled = _finished(tmp_path / "compiled", model={"hidden": 16}, compile=True)
+    assert changed_settings(OmegaConf.create({"model": {"hidden": 16}}), compiled) == ["compile: True -> <absent>"]
 
 
 def test_no_config_is_reused_and_an_unreadable_one_is_not(tmp_path):
