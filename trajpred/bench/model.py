@@ -187,21 +187,30 @@ def make_train_step(net: torch.nn.Module, batch, params: list, *, name: str, syn
 # --------------------------------------------------------------------------- one model
 
 
+def _label(model: str, encoder: str | None, decoder: str | None, dynamics: str | None) -> str:
+    """A benchmark row's name: the baseline's, or the proposed model's parts."""
+    return model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}"
+
+
+def _bench_model(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
+                 sizes: Sizes) -> tuple[torch.nn.Module, int, int, float]:
+    """The model as ``run.py`` composes it (seed 0) and the data's ``obs_len``, ``pred_len`` and step (s)."""
+    torch.manual_seed(0)
+    cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
+                               dynamics=dynamics or "ssm", overrides=model_overrides(sizes, model))
+    return build_model(cfg), int(cfg.data.obs_len), int(cfg.data.pred_len), 1.0 / float(cfg.data.sample_rate)
+
+
 def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
               sizes: Sizes) -> dict:
     """All measurements of one model, in this process (at the current torch thread count)."""
-    torch.manual_seed(0)
-    cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
-                               dynamics=dynamics or "ssm",
-                               overrides=model_overrides(sizes, model))
-    net = build_model(cfg)
-    obs_len, pred_len = int(cfg.data.obs_len), int(cfg.data.pred_len)
-    dt = 1.0 / float(cfg.data.sample_rate)
+    net, obs_len, pred_len, dt = _bench_model(data=data, model=model, encoder=encoder, decoder=decoder,
+                                              dynamics=dynamics, sizes=sizes)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     net.to(device)
     params = [p for p in net.parameters() if p.requires_grad]
     row: dict[str, object] = {
-        "model": model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}",
+        "model": _label(model, encoder, decoder, dynamics),
         "kind": model, "encoder": encoder, "decoder": decoder, "dynamics": dynamics,
         "params": sum(p.numel() for p in params),
         "batch_samples": sizes.batch_samples, "nodes": sizes.nodes, "obs_len": obs_len, "pred_len": pred_len,
@@ -272,12 +281,10 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
 def bench_compiled(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
                    sizes: Sizes) -> dict:
     """Eager and ``torch.compile``d inference latency of one model on the same scene, in this process."""
-    torch.manual_seed(0)
-    cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
-                               dynamics=dynamics or "ssm", overrides=model_overrides(sizes, model))
-    net = build_model(cfg).eval()
-    scene = highway_batch(samples=1, nodes=sizes.nodes, obs_len=int(cfg.data.obs_len),
-                          pred_len=int(cfg.data.pred_len), dt=1.0 / float(cfg.data.sample_rate), seed=2)
+    net, obs_len, pred_len, dt = _bench_model(data=data, model=model, encoder=encoder, decoder=decoder,
+                                              dynamics=dynamics, sizes=sizes)
+    net.eval()
+    scene = highway_batch(samples=1, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len, dt=dt, seed=2)
     with torch.no_grad():
         eager_mean = net(scene).mean
         eager_s, _ = median_time(lambda: net(scene), reps=sizes.latency_reps, warmup=sizes.latency_warmup)
@@ -286,7 +293,7 @@ def bench_compiled(*, data: str, model: str, encoder: str | None, decoder: str |
         compiled_mean = net(scene).mean
         compile_s = time.perf_counter() - t0
         compiled_s, _ = median_time(lambda: net(scene), reps=sizes.latency_reps, warmup=sizes.latency_warmup)
-    return {"model": model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}",
+    return {"model": _label(model, encoder, decoder, dynamics),
             "eager_ms": 1e3 * eager_s, "compiled_ms": 1e3 * compiled_s, "speedup": eager_s / compiled_s,
             "compile_s": compile_s, "max_abs_diff_m": float((compiled_mean - eager_mean).abs().max())}
 
