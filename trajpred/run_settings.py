@@ -28,6 +28,7 @@ ABSENT = "<absent>"
 BEFORE_IT_EXISTED: dict[str, object] = {
     "data.augment_rotation": False,
     "model.comoving": False,
+    "model.context_dim": 0,
     "model.dynamics.damping_init": None,
     "system.nll_trains_mean": True,
 }

@@ -10,3 +10,4 @@ dt: ${horizon.dt}
 control_dim: 16
 relative_state: true  # dynamics on the state relative to the last observed position; false: the paper
 comoving: false  # true: dynamics in the frame moving with the last observed velocity (damping relaxes towards constant velocity)
+context_dim: 0  # > 0: the encoder also infers a per-agent context the decoder reads at every step; 0: the paper's eq. 14

@@ -320,3 +320,68 @@ def test_velocity_command_needs_comoving_frame_and_euler():
         LinearSSMDynamics(control_dim=4, structure="velocity", integrator="heun")
     with pytest.raises(ConfigError, match="dynamics.damping_init"):
         LinearSSMDynamics(control_dim=4, structure="velocity", damping_init=1.0)
+
+
+def _context_model(context_dim: int, dec: str = "graph") -> ProposedModel:
+    torch.manual_seed(3)
+    dec_kw = dict(hidden=16, stable=True) | ({"heads": 2} if dec == "graph" else {})
+    return ProposedModel(encoder=functools.partial(MixedMambaEncoder, hidden=16, heads=2, relative=True),
+                         decoder=functools.partial(DECODERS[dec], **dec_kw),
+                         dynamics=functools.partial(LinearSSMDynamics, structure="kinematic"),
+                         pred_len=6, dt=0.2, control_dim=8, relative_state=True, context_dim=context_dim).double()
+
+
+def _double(batch):
+    for key in ("x", "y", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    return batch
+
+
+@pytest.mark.parametrize("dec", list(DECODERS))
+def test_a_context_the_decoder_ignores_is_the_paper_decoder(dec, scene_batch):
+    """With the context's head rows and MLP(u) columns zero, the model is the context-free one, to 1e-12."""
+    plain, ctx = _context_model(0, dec), _context_model(5, dec)
+    state = plain.state_dict()
+    with torch.no_grad():
+        for name, p in ctx.named_parameters():
+            src = state[name]
+            p.zero_()
+            p[tuple(slice(0, n) for n in src.shape)] = src  # head rows 8.. and MLP(u) columns 8.. stay 0
+    batch = _double(scene_batch(3, seed=4))
+    a, b = plain(batch), ctx(batch)
+    torch.testing.assert_close(b.mean, a.mean, rtol=0, atol=1e-12)
+    torch.testing.assert_close(b.cov, a.cov, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("dec", list(DECODERS))
+def test_the_context_moves_the_rollout_from_the_second_step(dec, scene_batch):
+    """u_1 is the first control the context reaches; under Euler (B has position rows) it moves p_2, not p_1."""
+    model = _context_model(5, dec)
+    batch = _double(scene_batch(3, seed=5))
+    base = model(batch)
+    with torch.no_grad():
+        model.decoder.mlp_u[0].weight[:, 8:] += 0.5  # only what the context feeds
+    moved = model(batch)
+    torch.testing.assert_close(moved.mean[:, :1], base.mean[:, :1], rtol=0, atol=1e-12)
+    assert (moved.mean[:, 1:] - base.mean[:, 1:]).abs().amax(dim=(1, 2)).min() > 1e-9
+
+
+def test_context_model_is_translation_invariant(scene_batch):
+    model = _context_model(5).float().eval()
+    batch = scene_batch(3, seed=1)
+    shift = torch.tensor([137.0, -58.5])
+    with torch.no_grad():
+        base, moved = model(batch), model(translated(batch, shift))
+    torch.testing.assert_close(moved.mean - shift, base.mean, atol=1e-4, rtol=0)
+
+
+def test_context_dim_errors():
+    from trajpred.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="model.context_dim must be >= 0, got -1"):
+        _context_model(-1)
+    decoder = NoGraphControlDecoder(control_dim=4, hidden=8, context_dim=3)
+    s, u = torch.zeros(2, 4), torch.zeros(2, 4)
+    with pytest.raises(ValueError, match="context_dim=3 got context None"):
+        decoder(s, u, s_ref=s, edge_index=torch.zeros(2, 0, dtype=torch.long))
+    assert decoder(s, u, s_ref=s, edge_index=torch.zeros(2, 0, dtype=torch.long), context=torch.ones(2, 3)).shape == (2, 4)

@@ -56,9 +56,13 @@ class _ControlDecoder(nn.Module, ABC):
         noise_init_std: float,
         q_floor: float,
         stable: bool = False,
+        context_dim: int = 0,
     ) -> None:
         super().__init__()
         self.stable = bool(stable)
+        if context_dim < 0:
+            raise ConfigError(f"model.context_dim must be >= 0, got {context_dim}")
+        self.context_dim = int(context_dim)
         if q_floor <= 0 or noise_init_std <= 0:
             raise ConfigError(f"decoder: q_floor ({q_floor}) and noise_init_std ({noise_init_std}) must be > 0")
         self.control_dim = control_dim
@@ -93,13 +97,21 @@ class _ControlDecoder(nn.Module, ABC):
         eye = torch.eye(STATE_DIM, dtype=u.dtype, device=u.device)
         return L @ L.transpose(-1, -2) + self.q_floor * eye
 
+    def control_features(self, u: Tensor, context: Tensor | None) -> Tensor:
+        """What ``MLP(u_t)`` reads: ``u_t``, or ``[u_t || c]`` with a context. Shapes: u [A, d_u], c [A, d_c]."""
+        if (context is None) != (self.context_dim == 0):
+            raise ValueError(f"decoder built with context_dim={self.context_dim} got context "
+                             f"{None if context is None else tuple(context.shape)}")
+        return u if context is None else torch.cat([u, context], dim=-1)
+
     @abstractmethod
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None) -> Tensor:
+          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
         """The control-evolution input ``g(s_t, u_t)`` [A, g_dim] of eq. 14."""
 
     def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor,
-                blocks: DenseBlocks | None = None, a3: Tensor | None = None) -> Tensor:
+                blocks: DenseBlocks | None = None, a3: Tensor | None = None,
+                context: Tensor | None = None) -> Tensor:
         """One control step, eq. 14.
 
         Args:
@@ -114,11 +126,14 @@ class _ControlDecoder(nn.Module, ABC):
             a3: :meth:`transition`'s value, when the caller steps many times
                 with the same weights (with ``stable`` it is a spectral
                 norm, an SVD); None: computed here.
+            context: the encoder's per-agent context ``c`` [A, context_dim],
+                constant over the rollout, read by ``MLP(u_t)`` beside
+                ``u_t``; required exactly when built with ``context_dim > 0``.
 
         Returns:
             ``u_{t+1}`` [A, d_u].
         """
-        g = self.g(s, u, s_ref, edge_index, blocks)
+        g = self.g(s, u, s_ref, edge_index, blocks, context)
         if self.stable:
             g = torch.tanh(g)
         a3 = self.transition() if a3 is None else a3
@@ -152,6 +167,11 @@ class NoGraphControlDecoder(_ControlDecoder):
             weights) and ``g`` passes ``tanh``, so ``|u_t|`` grows at most
             linearly in ``t``. ``False``: the paper's free ``A3`` and ``g``
             (a trained one reached rho(A3) = 1.05 and diverged past ~55 steps).
+        context_dim: width of the encoder's constant per-agent context ``c``
+            that ``MLP(u_t)`` reads beside ``u_t`` (``MLP([u_t || c])``), so
+            the rollout keeps a memory of the history that ``u_t`` need not
+            carry; 0: the paper's ``MLP(u_t)``. Set by the model
+            (``model.context_dim``).
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns u_next [A, d_u]; process_noise -> [A, 4, 4].
@@ -168,9 +188,11 @@ class NoGraphControlDecoder(_ControlDecoder):
         noise_init_std: float = 0.1,
         q_floor: float = 1e-4,
         stable: bool = False,
+        context_dim: int = 0,
     ) -> None:
         super().__init__(
             stable=stable,
+            context_dim=context_dim,
             control_dim=control_dim,
             g_dim=hidden,
             pos_scale=pos_scale,
@@ -180,11 +202,11 @@ class NoGraphControlDecoder(_ControlDecoder):
             q_floor=q_floor,
         )
         self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
-        self.mlp_u = _mlp(control_dim, hidden, hidden)
+        self.mlp_u = _mlp(control_dim + context_dim, hidden, hidden)
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None) -> Tensor:
-        return self.mlp_s(self.state_features(s, s_ref)) * self.mlp_u(u)
+          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
+        return self.mlp_s(self.state_features(s, s_ref)) * self.mlp_u(self.control_features(u, context))
 
 
 class GraphControlDecoder(_ControlDecoder):
@@ -202,8 +224,8 @@ class GraphControlDecoder(_ControlDecoder):
         hidden: width of the MLPs and of the GNN output; ``g`` has ``2*hidden``.
         heads: GATv2 heads (``hidden`` must be divisible by it).
         edge_bandwidth: initial bandwidth of the distance weight (m).
-        pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor, stable: as
-            in :class:`NoGraphControlDecoder`.
+        pos_scale, vel_scale, b3_init_scale, noise_init_std, q_floor, stable, context_dim:
+            as in :class:`NoGraphControlDecoder`.
         dense_attention: where the model passes dense blocks (complete
             graphs, little padding), attend on them
             (:func:`~trajpred.models.dense_gat.gatv2_dense`, the same function,
@@ -227,11 +249,13 @@ class GraphControlDecoder(_ControlDecoder):
         q_floor: float = 1e-4,
         stable: bool = False,
         dense_attention: bool = True,
+        context_dim: int = 0,
     ) -> None:
         if hidden % heads:
             raise ConfigError(f"decoder: hidden={hidden} must be divisible by heads={heads}")
         super().__init__(
             stable=stable,
+            context_dim=context_dim,
             control_dim=control_dim,
             g_dim=2 * hidden,
             pos_scale=pos_scale,
@@ -246,7 +270,7 @@ class GraphControlDecoder(_ControlDecoder):
         self.gnn = GATv2Conv(STATE_DIM, hidden // heads, heads=heads, edge_dim=5, add_self_loops=False, residual=True)
         self.dense_attention = bool(dense_attention)
         self.mlp_s = _mlp(STATE_DIM, hidden, hidden)
-        self.mlp_u = _mlp(control_dim, hidden, 2 * hidden)
+        self.mlp_u = _mlp(control_dim + context_dim, hidden, 2 * hidden)
 
     @property
     def bandwidth(self) -> Tensor:
@@ -258,18 +282,19 @@ class GraphControlDecoder(_ControlDecoder):
         return torch.cat([dp / self.pos_scale, dv / self.vel_scale, w], dim=-1)
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None) -> Tensor:
+          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
         feat = self.state_features(s, s_ref)
+        gate = self.mlp_u(self.control_features(u, context))
         if blocks is not None and self.dense_attention:
             sd = blocks.to_dense(s)  # [S, n, 4]; pairs [S, target i, source j]: the diagonal is the self loop
             diff = sd.unsqueeze(1) - sd.unsqueeze(2)
             edge = self._edge_features(diff[..., :2], diff[..., 2:])
             h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), edge, blocks))
-            return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * self.mlp_u(u)
+            return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * gate
         n = s.shape[0]
         loops = torch.arange(n, device=s.device).expand(2, n)
         ei = torch.cat([edge_index, loops], dim=1)
         src, dst = ei
         edge_feat = self._edge_features(s[src, :2] - s[dst, :2], s[src, 2:] - s[dst, 2:])
         h_graph = F.silu(self.gnn(feat, ei, edge_feat))
-        return torch.cat([h_graph, self.mlp_s(feat)], dim=-1) * self.mlp_u(u)
+        return torch.cat([h_graph, self.mlp_s(feat)], dim=-1) * gate

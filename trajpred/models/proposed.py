@@ -38,7 +38,8 @@ class ProposedModel(TrajectoryModel):
         encoder: factory (e.g. ``functools.partial(SingleMambaEncoder, hidden=64)``),
             called as ``encoder(in_features=node_features,
             static_features=static_features, out_features=control_dim)``.
-        decoder: factory, called as ``decoder(control_dim=control_dim)``.
+        decoder: factory, called as ``decoder(control_dim=control_dim,
+            context_dim=context_dim)``.
         dynamics: factory, called as ``dynamics(control_dim=control_dim)``.
         pred_len: future steps ``T_pred``.
         dt: step length (s), e.g. 0.2 at 5 Hz.
@@ -65,6 +66,12 @@ class ProposedModel(TrajectoryModel):
             shift is deterministic, so the EKF covariance is unchanged.
             Required by the velocity-command dynamics
             (``dynamics.structure=velocity``).
+        context_dim: width of a per-agent context ``c`` that the encoder
+            infers beside ``u_0`` (its head outputs ``[u_0 || c]``) and the
+            decoder reads at every step, ``u_{k+1} = A_3 u_k + B_3 g(s_k, u_k, c)``:
+            the rollout's memory of the history is then not only the control,
+            which also drives the dynamics and is contracted by a stable
+            ``A_3``. 0: the paper's eq. 14.
 
     Shapes (A = batch.num_nodes, T = pred_len):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -86,12 +93,17 @@ class ProposedModel(TrajectoryModel):
         p0: float = 1e-5,
         relative_state: bool = False,
         comoving: bool = False,
+        context_dim: int = 0,
     ) -> None:
         super().__init__()
         if pred_len < 1 or dt <= 0 or p0 <= 0:
             raise ValueError(f"pred_len ({pred_len}) >= 1, dt ({dt}) > 0 and p0 ({p0}) > 0 are required")
-        self.encoder = encoder(in_features=node_features, static_features=static_features, out_features=control_dim)
-        self.decoder = decoder(control_dim=control_dim)
+        if context_dim < 0:
+            raise ConfigError(f"model.context_dim must be >= 0, got {context_dim}")
+        self.context_dim = int(context_dim)
+        self.encoder = encoder(in_features=node_features, static_features=static_features,
+                               out_features=control_dim + self.context_dim)
+        self.decoder = decoder(control_dim=control_dim, context_dim=self.context_dim)
         self.dynamics = dynamics(control_dim=control_dim)
         self.pred_len = int(pred_len)
         self.dt = float(dt)
@@ -111,7 +123,7 @@ class ProposedModel(TrajectoryModel):
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
         x, obs_mask = batch.x, batch.obs_mask
         check_current_state(obs_mask)
-        u = self.encoder(
+        inferred = self.encoder(
             x=x,
             obs_mask=obs_mask,
             static=batch.static,
@@ -119,6 +131,8 @@ class ProposedModel(TrajectoryModel):
             edge_time=batch.edge_time,
             edge_attr=batch.edge_attr,
         )
+        u, context = inferred[:, : self.control_dim], inferred[:, self.control_dim :]
+        context = context if self.context_dim else None
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
         ptr = getattr(batch, "ptr", None)
         blocks = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
@@ -134,7 +148,8 @@ class ProposedModel(TrajectoryModel):
             controls.append(u)
             jacobians.append(F)
             if k + 1 < self.pred_len:
-                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks, a3=a3)
+                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks, a3=a3,
+                                 context=context)
             s = s_next
         # The covariance never feeds back into the mean: its recursion runs after the mean's, the process
         # noise of all steps in one batch.

@@ -1,0 +1,32 @@
+# @package _global_
+# Model study, step 11 (d, architecture): on top of step 5, the encoder infers a 48-wide per-agent context
+# beside u_0 and the decoder's MLP(u) reads [u || c] at every step. With 16 control channels that also drive
+# the dynamics and pass a contracting A3, the rollout forgets the history; Seq2Seq's decoder keeps 2 x 64 LSTM
+# numbers. s10 widens u instead (its memory then also drives the dynamics and the process noise).
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: false
+  context_dim: 48
+encoder:
+  relative: true
+  zero_head: false
+  expand: 4
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: null
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s11_decoder_context
+label: + a 48-wide encoder context read by the decoder at every step
