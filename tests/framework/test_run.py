@@ -81,8 +81,11 @@ def test_missing_raw_dir_is_named(tmp_path):
     assert "data.raw_dir" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_all_eight_model_combinations_train_from_the_command_line(raw_round, tmp_path):
-    proc = run("--multirun", "encoder=single,mixed", "decoder=graph,nograph", "dynamics=ssm,koopman",
+def test_every_part_option_trains_from_the_command_line(raw_round, tmp_path):
+    """Table 2's H2 and H3 through one Hydra multirun: between them each encoder, decoder and dynamics option.
+    All eight combinations compose and instantiate in test_config and run forward/backward in test_proposed,
+    so the CLI part (training, testing and the record) needs each option, not each product."""
+    proc = run("--multirun", "experiment=H2,H3",
                "data=round", f"data.raw_dir={raw_round}", "data.recordings=null", "data.stride=25", "preset=tiny",
                "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "trainer.limit_test_batches=1",
                "encoder.hidden=16", "data.preprocess_workers=1", f"cache_dir={tmp_path / 'cache'}",
@@ -90,7 +93,8 @@ def test_all_eight_model_combinations_train_from_the_command_line(raw_round, tmp
     assert proc.returncode == 0, proc.stderr[-3000:]
     records = [json.loads(p.read_text()) for p in (tmp_path / "sweep").glob("*/metrics.json")]
     combos = {(r["choices"]["encoder"], r["choices"]["decoder"], r["choices"]["dynamics"]) for r in records}
-    assert len(combos) == 8 and all(r["status"] == "ok" for r in records)
+    assert combos == {("single", "graph", "ssm"), ("mixed", "nograph", "koopman")}
+    assert len(records) == 2 and all(r["status"] == "ok" for r in records)
     for r in records:
         assert all(np.isfinite(v) for v in r["metrics"]["round"].values())
 

@@ -91,7 +91,8 @@ def test_resume_from_checkpoint(tmp_path):
     raw = write_round_recording(tmp_path / "raw", name="00", seed=0)
     common = [sys.executable, str(REPO / "run.py"), "data=round", f"data.raw_dir={raw}", "data.recordings=null",
               "data.stride=25", "preset=tiny", f"cache_dir={tmp_path / 'cache'}", "encoder.hidden=16",
-              "data.preprocess_workers=1", "data.split_blocks=3"]
+              "data.preprocess_workers=1", "data.split_blocks=3", "trainer.limit_train_batches=2",
+              "trainer.limit_val_batches=1", "trainer.limit_test_batches=1"]
     first = subprocess.run([*common, f"hydra.run.dir={tmp_path / 'a'}"], capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr[-3000:]
     ckpt = tmp_path / "a" / "checkpoints" / "last.ckpt"
