@@ -308,7 +308,7 @@ def test_step_errors_by_hand():
     assert total.tolist() == [1.0, 5.0] and count.tolist() == [2.0, 1.0]  # the masked (9, 9) never counts
 
 
-def test_horizon_curve_is_the_per_step_error_of_the_runs_predictions(default_run, capsys):
+def test_horizon_curve_is_the_per_step_error_of_the_runs_predictions(default_run, capsys, tmp_path):
     from trajpred.runs.horizon import horizon_curve, main
     from trajpred.runs.load import load_run, predict_scenes
 
@@ -323,7 +323,36 @@ def test_horizon_curve_is_the_per_step_error_of_the_runs_predictions(default_run
         total += (err * m).sum(0)
         count += m.sum(0)
     torch.testing.assert_close(curve, total / count, rtol=1e-6, atol=1e-6)
-    assert main([str(default_run), "--every", "10"]) == 0
+    assert main([str(default_run), "--every", "10", "--figure", str(tmp_path / "horizon")]) == 0
     out = capsys.readouterr().out
     assert "step 10" in out and f"step {curve.shape[0]}" in out and f"{float(curve[9]):.3f}" in out
+    assert "seeds" in out and (tmp_path / "horizon.png").stat().st_size > 0 and (tmp_path / "horizon.pdf").exists()
     assert main([str(default_run), "--every", "0"]) == 2
+
+
+def test_horizon_rows_pool_seeds_by_their_registry_label(tmp_path, capsys):
+    from trajpred.figures.horizon import draw_horizon
+    from trajpred.runs.horizon import _mean_std, row_curves
+    from trajpred.runs.record import RunRecord
+
+    curves = {}
+    for name, label, dataset, values in (("a0", "H8", "round", [1.0, 2.0]), ("a1", "H8", "round", [3.0, 6.0]),
+                                         ("b0", "Seq2Seq", "round", [2.0, 2.0]), ("c0", "H8", "highway", [0.5, 1.0])):
+        (tmp_path / name).mkdir()
+        RunRecord(status="ok", table="study", row=label.lower(), label=label, seed=0,
+                  metrics={dataset: {"ADE": 1.0}}).write(tmp_path / name)
+        curves[str(tmp_path / name)] = torch.tensor(values, dtype=torch.float64)
+    pooled = row_curves(curves)
+    assert list(pooled) == [("round", "H8"), ("round", "Seq2Seq"), ("highway", "H8")]
+    assert pooled[("round", "H8")].tolist() == [[1.0, 2.0], [3.0, 6.0]]
+    assert _mean_std(pooled[("round", "H8")], 1) == "4.000 ± 2.828"  # mean 4, sample std sqrt(8)
+    assert _mean_std(pooled[("round", "Seq2Seq")], 0) == "2.000"
+    fig = draw_horizon(pooled, dt=0.2)
+    left, right = fig.axes[0], fig.axes[1]  # the round panels
+    line_h8, line_s2s = right.lines[0], right.lines[1]
+    assert line_h8.get_ydata().tolist() == [1.0, 1.0]  # the first row is the reference
+    assert line_s2s.get_ydata().tolist() == [1.0, 0.5]  # Seq2Seq [2, 2] against H8's mean [2, 4]
+    assert left.lines[0].get_xdata().tolist() == pytest.approx([0.2, 0.4])
+    curves[str(tmp_path / "a1")] = torch.zeros(3, dtype=torch.float64)
+    with pytest.raises(TrajpredError, match="H8 on round: its runs predict different horizons"):
+        row_curves(curves)

@@ -1,13 +1,16 @@
 """Displacement error per predicted step of finished runs: where in the horizon a model wins or loses.
 
-``python -m trajpred.runs.horizon RUN [RUN ...] [--every K] [--cache-dir DIR]``
+``python -m trajpred.runs.horizon RUN [RUN ...] [--every K] [--figure STEM] [--cache-dir DIR]``
 
 For each run directory, the test split's mean Euclidean error at every future
 step ``k`` over the agents the run's metrics score there (``system.scored``),
 from its best checkpoint (:func:`~trajpred.runs.load.load_run`). ADE averages
 each agent's steps first, so the mean of these curves weighs agents with long
 futures more; the curve is for comparing runs on the same data, step by step.
-Prints one line per run, the error every ``K`` steps and at the last one.
+Prints one line per run, the error every ``K`` steps and at the last one, then
+one line per (dataset, registry row) with the mean ± std over its seeds;
+``--figure STEM`` draws those rows (:func:`~trajpred.figures.horizon.draw_horizon`)
+as ``STEM.png`` and ``STEM.pdf``.
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from torch import Tensor
 from torch_geometric.data import Batch
 
 from trajpred.errors import TrajpredError
+from trajpred.runs.record import RunRecord
 from trajpred.metrics.functional import _masked_errors, _norm2
 from trajpred.runs.load import load_run
 from trajpred.text_table import Column, render
@@ -52,10 +56,40 @@ def horizon_curve(run_dir: str | Path, *, cache_dir: str | None = None, batch_si
     return torch.where(count > 0, total / count.clamp(min=1), float("nan"))
 
 
+def row_curves(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
+    """Runs' curves pooled by (dataset, registry row label), in the order first given: -> [seeds, T].
+
+    The label and dataset come from each run's ``metrics.json`` (the report's
+    keys, never the directory names); a run without them is its own row.
+    """
+    groups: dict[tuple[str, str], list[Tensor]] = {}
+    for run_dir, curve in curves.items():
+        record = RunRecord.read(run_dir)
+        dataset = next(iter(record.metrics), "?")
+        label = record.label or record.row or str(run_dir)
+        groups.setdefault((dataset, label), []).append(curve)
+    out = {}
+    for key, members in groups.items():
+        if len({len(c) for c in members}) > 1:
+            raise TrajpredError(f"{key[1]} on {key[0]}: its runs predict different horizons "
+                                f"({sorted({len(c) for c in members})} steps)")
+        out[key] = torch.stack(members)
+    return out
+
+
+def _mean_std(seeds: Tensor, k: int) -> str:
+    values = seeds[:, k]
+    if len(values) == 1:
+        return f"{float(values[0]):.3f}"
+    return f"{float(values.mean()):.3f} ± {float(values.std(correction=1)):.3f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m trajpred.runs.horizon", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dirs", nargs="+", help="run directories written by run.py")
     parser.add_argument("--every", type=int, default=5, help="print every K-th step (and the last)")
+    parser.add_argument("--figure", default=None, metavar="STEM",
+                        help="draw the rows' mean ± std per step as STEM.png and STEM.pdf")
     parser.add_argument("--cache-dir", default=None, help="override the runs' data.cache_dir")
     args = parser.parse_args(argv)
     if args.every < 1:
@@ -74,7 +108,34 @@ def main(argv: list[str] | None = None) -> int:
         columns = [Column("run", "run", "")] + [Column(f"k{k + 1}", f"step {k + 1}", ".3f") for k in steps]
         rows = [{"run": str(run), **{f"k{k + 1}": float(c[k]) for k in steps if k < len(c)}} for run, c in curves.items()]
         print(render(rows, columns))
+        try:
+            pooled = row_curves(curves)
+        except TrajpredError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        columns = [Column("dataset", "dataset", ""), Column("row", "row", ""), Column("n", "seeds", "d")]
+        columns += [Column(f"k{k + 1}", f"step {k + 1}", "") for k in steps]
+        print()
+        print(render([{"dataset": d, "row": label, "n": len(seeds),
+                       **{f"k{k + 1}": _mean_std(seeds, k) for k in steps if k < seeds.shape[1]}}
+                      for (d, label), seeds in pooled.items()], columns))
+        if args.figure:
+            from trajpred.figures.horizon import draw_horizon
+            from trajpred.figures.output import save_figure
+
+            dt = _step_length(next(iter(curves)))
+            save_figure(draw_horizon(pooled, dt=dt, title="error per predicted step"), args.figure, log=print)
     return 2 if failed else 0
+
+
+def _step_length(run_dir: str) -> float | None:
+    """The run's ``horizon.dt`` (s), or None where its config does not say."""
+    from trajpred.runs.load import read_config
+
+    try:
+        return float(read_config(run_dir).horizon.dt)
+    except (TrajpredError, AttributeError, KeyError, TypeError, ValueError):  # no horizon.dt: the axis is in steps
+        return None
 
 
 if __name__ == "__main__":
