@@ -327,6 +327,9 @@ def test_horizon_curve_is_the_per_step_error_of_the_runs_predictions(default_run
     out = capsys.readouterr().out
     assert "step 10" in out and f"step {curve.shape[0]}" in out and f"{float(curve[9]):.3f}" in out
     assert "seeds" in out and (tmp_path / "horizon.png").stat().st_size > 0 and (tmp_path / "horizon.pdf").exists()
+    # a run that does not load: its error, exit 2, and no figure that silently lacks its row
+    assert main([str(default_run), str(tmp_path / "missing"), "--figure", str(tmp_path / "partial")]) == 2
+    assert "no figure was written" in capsys.readouterr().err and not list(tmp_path.glob("partial.*"))
     assert main([str(default_run), "--every", "0"]) == 2
 
 

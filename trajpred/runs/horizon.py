@@ -119,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
         print(render([{"dataset": d, "row": label, "n": len(seeds),
                        **{f"k{k + 1}": _mean_std(seeds, k) for k in steps if k < seeds.shape[1]}}
                       for (d, label), seeds in pooled.items()], columns))
-        if args.figure:
+        if args.figure and failed:
+            print(f"error: {failed} run(s) failed to load, so no figure was written to {args.figure}.*", file=sys.stderr)
+        elif args.figure:
             from trajpred.figures.horizon import draw_horizon
             from trajpred.figures.output import save_figure
 
