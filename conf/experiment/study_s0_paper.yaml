@@ -9,6 +9,8 @@ defaults:
 model:
   relative_state: false
   comoving: false
+  context_dim: 0
+  control_dim: 16
 encoder:
   relative: false
   zero_head: false

@@ -11,6 +11,7 @@ defaults:
 model:
   relative_state: true
   comoving: false
+  context_dim: 0
   control_dim: 64
 encoder:
   relative: true

@@ -13,6 +13,7 @@ model:
   relative_state: true
   comoving: false
   context_dim: 48
+  control_dim: 16
 encoder:
   relative: true
   zero_head: false

@@ -9,6 +9,8 @@ defaults:
 model:
   relative_state: true
   comoving: false
+  context_dim: 0
+  control_dim: 16
 encoder:
   relative: true
   zero_head: true

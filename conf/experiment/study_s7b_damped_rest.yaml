@@ -10,6 +10,8 @@ defaults:
 model:
   relative_state: true
   comoving: false
+  context_dim: 0
+  control_dim: 16
 encoder:
   relative: true
   zero_head: false

@@ -11,6 +11,8 @@ defaults:
 model:
   relative_state: true
   comoving: true
+  context_dim: 0
+  control_dim: 16
 encoder:
   relative: true
   zero_head: false

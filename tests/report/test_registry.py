@@ -44,3 +44,23 @@ def test_a_new_experiment_file_is_a_new_row(tmp_path: Path, monkeypatch) -> None
         assert found["mine"].label == "My row" and found["mine"].choices == {"model": "cv"}
     finally:
         registry.rows.cache_clear()
+
+
+def _set_keys(node, prefix: str = "") -> set[str]:
+    if not isinstance(node, dict):
+        return {prefix[:-1]}
+    return set().union(*(_set_keys(v, f"{prefix}{k}.") for k, v in node.items())) if node else set()
+
+
+def test_every_proposed_study_step_sets_the_same_knobs() -> None:
+    """A step must not change when a default does: every proposed-model study file sets every study knob."""
+    import yaml
+
+    files = sorted(EXPERIMENT_DIR.glob("study_s*.yaml"))
+    knobs = {}
+    for path in files:
+        doc = yaml.safe_load(path.read_text())
+        knobs[path.stem] = _set_keys({k: v for k, v in doc.items() if k not in ("defaults", "table", "row", "label")})
+    every = set().union(*knobs.values())
+    assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean"} <= every
+    assert {name: sorted(every - keys) for name, keys in knobs.items() if keys != every} == {}
