@@ -37,7 +37,7 @@ class ProposedModel(TrajectoryModel):
     Args:
         encoder: factory (e.g. ``functools.partial(SingleMambaEncoder, hidden=64)``),
             called as ``encoder(in_features=node_features,
-            static_features=static_features, out_features=control_dim)``.
+            static_features=static_features, out_features=control_dim + context_dim)``.
         decoder: factory, called as ``decoder(control_dim=control_dim,
             context_dim=context_dim)``.
         dynamics: factory, called as ``dynamics(control_dim=control_dim)``.
@@ -98,9 +98,7 @@ class ProposedModel(TrajectoryModel):
         super().__init__()
         if pred_len < 1 or dt <= 0 or p0 <= 0:
             raise ValueError(f"pred_len ({pred_len}) >= 1, dt ({dt}) > 0 and p0 ({p0}) > 0 are required")
-        if context_dim < 0:
-            raise ConfigError(f"model.context_dim must be >= 0, got {context_dim}")
-        self.context_dim = int(context_dim)
+        self.context_dim = int(context_dim)  # the decoder checks it
         self.encoder = encoder(in_features=node_features, static_features=static_features,
                                out_features=control_dim + self.context_dim)
         self.decoder = decoder(control_dim=control_dim, context_dim=self.context_dim)
