@@ -8,6 +8,7 @@ Torch-free (plain YAML), so reports stay cheap to import.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -46,11 +47,17 @@ def _choices(defaults) -> dict[str, str]:
     return out
 
 
+def _natural(path: Path) -> list:
+    """Sort key of a file name with its digit runs compared as numbers."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.stem)]
+
+
 @lru_cache(maxsize=None)
 def rows(table: str) -> dict[str, RegistryRow]:
-    """Row key -> :class:`RegistryRow` of ``table`` (``table1``, ``table2``, ``study``), in file-name order."""
+    """Row key -> :class:`RegistryRow` of ``table`` (``table1``, ``table2``, ``study``), in the file names'
+    natural order (``study_s9`` before ``study_s10``)."""
     found: dict[str, RegistryRow] = {}
-    for path in sorted(EXPERIMENT_DIR.glob("*.yaml")):
+    for path in sorted(EXPERIMENT_DIR.glob("*.yaml"), key=_natural):
         cfg = OmegaConf.to_container(OmegaConf.load(path))
         if cfg.get("table") != table:
             continue

@@ -64,3 +64,10 @@ def test_every_proposed_study_step_sets_the_same_knobs() -> None:
     every = set().union(*knobs.values())
     assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean"} <= every
     assert {name: sorted(every - keys) for name, keys in knobs.items() if keys != every} == {}
+
+
+def test_rows_come_in_the_file_names_natural_order() -> None:
+    keys = list(rows("study"))
+    assert keys.index("s9_velocity_command") < keys.index("s10_control_64") < keys.index("s11_decoder_context")
+    assert keys.index("s2_stable") < keys.index("s2b_sample_frame") < keys.index("s3_point_loss")
+    assert list(rows("table2")) == [f"H{i}" for i in range(1, 9)]
