@@ -23,9 +23,10 @@ from torch import Tensor
 from torch_geometric.data import Batch
 
 from trajpred.errors import TrajpredError
+from trajpred.report.layout import fmt_mean_std
 from trajpred.runs.record import RunRecord
 from trajpred.metrics.functional import _masked_errors, _norm2
-from trajpred.runs.load import load_run
+from trajpred.runs.load import load_run, read_config
 from trajpred.text_table import Column, render
 
 
@@ -79,9 +80,7 @@ def row_curves(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
 
 def _mean_std(seeds: Tensor, k: int) -> str:
     values = seeds[:, k]
-    if len(values) == 1:
-        return f"{float(values[0]):.3f}"
-    return f"{float(values.mean()):.3f} ± {float(values.std(correction=1)):.3f}"
+    return fmt_mean_std(float(values.mean()), float(values.std(correction=1)) if len(values) > 1 else None, 3)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,8 +131,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def _step_length(run_dir: str) -> float | None:
     """The run's ``horizon.dt`` (s), or None where its config does not say."""
-    from trajpred.runs.load import read_config
-
     try:
         return float(read_config(run_dir).horizon.dt)
     except (TrajpredError, AttributeError, KeyError, TypeError, ValueError):  # no horizon.dt: the axis is in steps
