@@ -59,7 +59,8 @@ def test_bench_model_quick(tmp_path, capsys):
             peak = row["train_peak_mib"]
             assert peak is None or (math.isfinite(peak) and peak >= 0), (name, peak)
     scan = {r["impl"]: r for r in result["scan"]}
-    assert set(scan) == {"selective_scan", "selective_scan_reference", "ratio reference / ours"}
+    assert set(scan) == {"selective_scan", "selective_scan_ops", "selective_scan_reference", "ratio reference / ours",
+                         "ratio torch ops / ours"}
     for row in scan.values():
         _positive_finite(row, ("forward_ms", "fwd_bwd_ms"))
     assert json.loads(out.read_text())["models"][0]["model"] == "mixed/graph/ssm"

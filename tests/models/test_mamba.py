@@ -3,7 +3,20 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from trajpred.models import mamba_kernels
 from trajpred.models.mamba import MambaBlock, MambaStack, selective_scan, selective_scan_reference
+
+
+@pytest.fixture(params=["kernel", "torch"])
+def impl(request, monkeypatch):
+    """Run a test on the fused C kernels (where a compiler is) and on the torch ops they replace."""
+    if request.param == "torch":
+        monkeypatch.setattr(mamba_kernels, "supports", lambda *tensors: False)
+    elif not mamba_kernels.compiler():
+        pytest.skip("no C compiler: the kernels cannot be built here")
+    else:
+        assert mamba_kernels.kernel() is not None, "a compiler is here but the Mamba kernels did not build"
+    return request.param
 
 
 def _random_scan_inputs(b=3, d=5, L=7, n=4, dtype=torch.float64, seed=0):
@@ -33,19 +46,25 @@ def _naive(u, delta, A, B, C, D):
     return torch.from_numpy(y)
 
 
-@pytest.mark.parametrize("fn", [selective_scan, selective_scan_reference])
-def test_scan_equals_naive_float64_recurrence(fn):
+def test_scan_equals_naive_float64_recurrence(impl):
     args = _random_scan_inputs()
-    torch.testing.assert_close(fn(*args), _naive(*args), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(selective_scan(*args), _naive(*args), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(selective_scan(*args[:5]), _naive(*args[:5], torch.zeros(5, dtype=torch.float64)),
+                               rtol=1e-12, atol=1e-12)
 
 
-def test_scan_float32_close_to_float64():
+def test_reference_scan_equals_naive_float64_recurrence():
+    args = _random_scan_inputs()
+    torch.testing.assert_close(selective_scan_reference(*args), _naive(*args), rtol=1e-12, atol=1e-12)
+
+
+def test_scan_float32_close_to_float64(impl):
     args = _random_scan_inputs(dtype=torch.float64, seed=1)
     y32 = selective_scan(*(a.float() for a in args))
     torch.testing.assert_close(y32.double(), _naive(*args), rtol=1e-4, atol=1e-4)
 
 
-def test_scan_manual_backward_matches_autograd_of_reference():
+def test_scan_manual_backward_matches_autograd_of_reference(impl):
     args = [a.requires_grad_() for a in _random_scan_inputs(seed=2)]
     assert torch.autograd.gradcheck(selective_scan, args)
     w = torch.randn(3, 5, 7, dtype=torch.float64)
@@ -57,15 +76,22 @@ def test_scan_manual_backward_matches_autograd_of_reference():
     assert torch.autograd.gradcheck(lambda *a: selective_scan(*a, None), args[:5])
 
 
-def test_causal_conv_equals_conv1d():
+def test_causal_conv_equals_conv1d(impl):
     torch.manual_seed(0)
     block = MambaBlock(d_model=8).double()
-    xi = torch.randn(2, 9, block.d_inner, dtype=torch.float64)
-    ref = block.conv1d(xi.transpose(1, 2))[..., :9].transpose(1, 2)
-    torch.testing.assert_close(block._causal_conv(xi), ref)
+    xi = torch.randn(2, 9, block.d_inner, dtype=torch.float64, requires_grad=True)
+    ref = F.silu(block.conv1d(xi.transpose(1, 2))[..., :9].transpose(1, 2))
+    torch.testing.assert_close(F.silu(block._causal_conv(xi)), ref)
+    out = block._conv_silu(xi)
+    torch.testing.assert_close(out, ref, rtol=1e-12, atol=1e-12)
+    w = torch.randn_like(ref)
+    wrt = [xi, block.conv1d.weight, block.conv1d.bias]
+    for a, b in zip(torch.autograd.grad((out * w).sum(), wrt), torch.autograd.grad((ref * w).sum(), wrt)):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
+    assert torch.autograd.gradcheck(block._conv_silu, [xi[:, :5].detach().requires_grad_()])
 
 
-def test_block_init_and_causality():
+def test_block_init_and_causality(impl):
     torch.manual_seed(0)
     block = MambaBlock(d_model=8, d_state=10, d_conv=4, expand=4).double()
     assert block.d_inner == 32 and block.dt_rank == 1
@@ -80,7 +106,7 @@ def test_block_init_and_causality():
     assert (y[:, 5:] - y2[:, 5:]).abs().amax() > 1e-6
 
 
-def test_leading_masked_steps_equal_trimmed_sequence():
+def test_leading_masked_steps_equal_trimmed_sequence(impl):
     """A late-entering agent: zeros + mask at the leading steps give the outputs of the trimmed sequence."""
     torch.manual_seed(0)
     stack = MambaStack(d_model=8, n_layers=2).double()

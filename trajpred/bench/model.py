@@ -28,8 +28,9 @@ synthetic batch of 128 samples x 11 agents built with
 
 plus every Table-1 baseline with its default config (the same measurements
 with its own training loss; CV/CA latency only: nothing is trained) and the Mamba
-selective scan (:func:`~trajpred.models.mamba.selective_scan`, vectorised with a
-manual backward) against the plain sequential loop under autograd
+selective scan (:func:`~trajpred.models.mamba.selective_scan`: the fused C kernel
+where it builds), its torch-ops fallback (:func:`~trajpred.models.mamba.selective_scan_ops`,
+vectorised with a manual backward) and the plain sequential loop under autograd
 (:func:`~trajpred.models.mamba.selective_scan_reference`) on the same inputs,
 at the encoder's size: 1408 agents (128 x 11) x d_inner 256 x T 15 x d_state 10
 (time, saved-for-backward bytes and peak RSS, a fresh process per implementation).

@@ -1,4 +1,4 @@
-"""Selective-scan cost: the manual-backward scan against the plain loop under autograd, same inputs.
+"""Selective-scan cost: the fused C kernel, the torch-ops scan and the plain loop under autograd, same inputs.
 
 Part of ``python -m trajpred.bench.model`` (its last table): forward and
 forward+backward time, the bytes autograd saves for the backward and the
@@ -34,19 +34,26 @@ class ScanSizes(Protocol):
 
 
 def scan_inputs(*, batch: int, d_inner: int, length: int, d_state: int, seed: int = 0) -> dict[str, torch.Tensor]:
-    """Inputs shaped as in :class:`~trajpred.models.mamba.MambaBlock` (softplus Δ, S4D-real A)."""
+    """Inputs as :class:`~trajpred.models.mamba.MambaBlock` passes them (softplus Δ, S4D-real A;
+    ``[b, d, L]`` views of channel-last tensors)."""
     g = torch.Generator().manual_seed(seed)
+
+    def channel_last(rows: int) -> torch.Tensor:
+        return torch.randn(batch, length, rows, generator=g).transpose(1, 2)
+
     return {
-        "u": torch.randn(batch, d_inner, length, generator=g),
-        "delta": torch.nn.functional.softplus(torch.randn(batch, d_inner, length, generator=g) - 2.0),
+        "u": channel_last(d_inner),
+        "delta": torch.nn.functional.softplus(channel_last(d_inner) - 2.0),
         "A": -torch.arange(1, d_state + 1, dtype=torch.float32).repeat(d_inner, 1),
-        "B": torch.randn(batch, d_state, length, generator=g),
-        "C": torch.randn(batch, d_state, length, generator=g),
+        "B": channel_last(d_state),
+        "C": channel_last(d_state),
         "D": torch.ones(d_inner),
     }
 
 
-SCAN_IMPLS = ("selective_scan", "selective_scan_reference")
+#: ``selective_scan`` is what the model runs (the fused kernel where it builds), ``selective_scan_ops`` its
+#: torch-ops fallback, ``selective_scan_reference`` the plain loop.
+SCAN_IMPLS = ("selective_scan", "selective_scan_ops", "selective_scan_reference")
 
 
 def _scan_fn(name: str):
@@ -92,7 +99,7 @@ def _scan_peak_isolated(name: str, sizes: ScanSizes) -> float | None:
 
 
 def bench_scan(sizes: ScanSizes) -> list[dict]:
-    """Forward and forward+backward time and memory of both scans on the same inputs.
+    """Forward and forward+backward time and memory of the scans on the same inputs.
 
     Memory: bytes autograd saves for the backward (:class:`SavedTensors`), and
     the RSS high-water mark of the first forward + backward (a fresh process
@@ -116,22 +123,26 @@ def bench_scan(sizes: ScanSizes) -> list[dict]:
         _scan_fwd_bwd(name, base, gy, saved)
         rows.append({"impl": name, "forward_ms": 1e3 * fwd_s, "fwd_bwd_ms": 1e3 * fb_s,
                      "saved_for_backward_mib": saved.mib, "fwd_bwd_peak_mib": peak})
-    (y0, g0), (y1, g1) = outputs["selective_scan"], outputs["selective_scan_reference"]
+    y1, g1 = outputs["selective_scan_reference"]
     scale = float(y1.abs().max())
-    max_dy = float((y0 - y1).abs().max())
-    max_dg = max(float((a - b).abs().max() / b.abs().max().clamp(min=1e-30)) for a, b in zip(g0, g1))
-    if not (max_dy <= 1e-4 * max(scale, 1.0) and max_dg <= 1e-3):
-        raise AssertionError(f"selective_scan disagrees with the reference: max |dy| {max_dy:g}, "
-                             f"max relative |dgrad| {max_dg:g}")
-    ours, ref = rows
+    max_dy = max_dg = 0.0
+    for name in SCAN_IMPLS[:-1]:
+        y0, g0 = outputs[name]
+        dy = float((y0 - y1).abs().max())
+        dg = max(float((a - b).abs().max() / b.abs().max().clamp(min=1e-30)) for a, b in zip(g0, g1))
+        if not (dy <= 1e-4 * max(scale, 1.0) and dg <= 1e-3):
+            raise AssertionError(f"{name} disagrees with the reference: max |dy| {dy:g}, max relative |dgrad| {dg:g}")
+        max_dy, max_dg = max(max_dy, dy), max(max_dg, dg)
+    ours, ops, ref = rows
 
-    def ratio(key: str) -> float | None:
-        return ref[key] / ours[key] if ours.get(key) and ref.get(key) else None
+    def ratio(slow: dict, key: str) -> float | None:
+        return slow[key] / ours[key] if ours.get(key) and slow.get(key) else None
 
     for r in rows:
         r.update(max_abs_dy=max_dy, max_rel_dgrad=max_dg)
-    return [*rows, {"impl": "ratio reference / ours",
-                    **{k: ratio(k) for k in ("forward_ms", "fwd_bwd_ms", "saved_for_backward_mib", "fwd_bwd_peak_mib")}}]
+    keys = ("forward_ms", "fwd_bwd_ms", "saved_for_backward_mib", "fwd_bwd_peak_mib")
+    return [*rows, *({"impl": f"ratio {label} / ours", **{k: ratio(slow, k) for k in keys}}
+                     for label, slow in (("torch ops", ops), ("reference", ref)))]
 
 
 SCAN_COLUMNS = (

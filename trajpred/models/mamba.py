@@ -4,7 +4,9 @@ The paper's encoder (eq. 11-13) runs Mamba over each agent's sequence of graph
 features. This module provides
 
 * :func:`selective_scan` — the selective scan ``h_t = exp(Δ_t A) h_{t-1} +
-  Δ_t B_t u_t``, ``y_t = C_t h_t + D u_t``, vectorised over batch and channels
+  Δ_t B_t u_t``, ``y_t = C_t h_t + D u_t``: on the CPU the fused C kernel of
+  :mod:`~trajpred.models.mamba_kernels` where it builds, else
+  :func:`selective_scan_ops`, torch ops vectorised over batch and channels
   (loop over time only, ``T_obs <= 15``) with a hand-written backward that
   stores one state tensor instead of autograd's per-step intermediates. On
   CUDA, if ``mamba_ssm`` is importable, its fused ``selective_scan_fn`` is
@@ -38,6 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from trajpred.models import mamba_kernels
 from trajpred.models.softplus import inv_softplus
 
 try:  # optional fused CUDA kernel; not needed (and not installed) on CPU
@@ -144,12 +147,50 @@ class _SelectiveScan(torch.autograd.Function):
         return gu, gdelta, gA_acc.sum(0).T, gB, gC, gD
 
 
+class _SelectiveScanKernel(torch.autograd.Function):
+    """Selective scan through the fused C kernel (:mod:`~trajpred.models.mamba_kernels`), channel-last inputs.
+
+    Saves only its inputs: the backward kernel recomputes the states.
+    """
+
+    @staticmethod
+    def forward(ctx, u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None) -> Tensor:
+        At = A.T.contiguous()
+        ctx.save_for_backward(u, delta, At, B, C, D)
+        return mamba_kernels.scan_forward(u, delta, At, B, C, D)
+
+    @staticmethod
+    def backward(ctx, gy: Tensor):  # type: ignore[override]
+        u, delta, At, B, C, D = ctx.saved_tensors
+        gy = gy.contiguous()
+        gu, gdelta, gA, gB, gC = mamba_kernels.scan_backward(u, delta, At, B, C, D, gy)
+        gD = (gy * u).sum(dim=(0, 1)) if D is not None else None
+        return gu, gdelta, gA, gB, gC, gD
+
+
+class _CausalConvSiluKernel(torch.autograd.Function):
+    """``silu(causal depthwise conv)`` through the fused C kernel, channel-last; saves only its inputs."""
+
+    @staticmethod
+    def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+        wT = weight.T.contiguous()  # [K, d]
+        ctx.save_for_backward(x, wT, bias)
+        return mamba_kernels.conv_silu_forward(x, wT, bias)
+
+    @staticmethod
+    def backward(ctx, go: Tensor):  # type: ignore[override]
+        x, wT, bias = ctx.saved_tensors
+        gx, gwT, gbias = mamba_kernels.conv_silu_backward(x, wT, bias, go.contiguous())
+        return gx, gwT.T, gbias
+
+
 def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None) -> Tensor:
     r"""Selective scan (Mamba's S6 recurrence), eq. 12-13 of the paper.
 
-    Same function as :func:`selective_scan_reference`, vectorised over batch
-    and channels with a time loop and a memory-lean manual backward; on CUDA
-    with ``mamba_ssm`` installed, the fused kernel.
+    Same function as :func:`selective_scan_reference`: on the CPU the fused C
+    kernel of :mod:`~trajpred.models.mamba_kernels` where it builds, else torch
+    ops vectorised over batch and channels with a time loop and a memory-lean
+    manual backward; on CUDA with ``mamba_ssm`` installed, its fused kernel.
 
     Shapes:
         u, delta: [b, d, L]. A: [d, N]. B, C: [b, N, L]. D: [d] or None.
@@ -160,6 +201,25 @@ def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D:
             u.contiguous(), delta.contiguous(), A.contiguous(), B.contiguous(), C.contiguous(),
             None if D is None else D.contiguous(), delta_softplus=False,
         )
+    if mamba_kernels.supports(u, delta, A, B, C, *([] if D is None else [D])):
+        # [b, d, L] views of channel-last tensors (as MambaBlock passes them) transpose back without a copy
+        y = _SelectiveScanKernel.apply(
+            u.transpose(1, 2).contiguous(),
+            delta.transpose(1, 2).contiguous(),
+            A.contiguous(),
+            B.transpose(1, 2).contiguous(),
+            C.transpose(1, 2).contiguous(),
+            None if D is None else D.contiguous(),
+        )
+        return y.transpose(1, 2)
+    return selective_scan_ops(u, delta, A, B, C, D)
+
+
+def selective_scan_ops(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None) -> Tensor:
+    """:func:`selective_scan` as torch ops (time loop, manual backward): the fallback without the C kernel.
+
+    Shapes: as :func:`selective_scan`.
+    """
     tm = _SelectiveScan.apply(
         u.permute(2, 0, 1).contiguous(),
         delta.permute(2, 0, 1).contiguous(),
@@ -249,12 +309,19 @@ class MambaBlock(nn.Module):
             out = out + xp[:, j : j + length] * w[:, j]
         return out
 
+    def _conv_silu(self, x: Tensor) -> Tensor:
+        """``silu(_causal_conv(x))``, fused on the CPU where the kernel builds. Shapes: [b, L, d_inner]."""
+        w, bias = self.conv1d.weight[:, 0, :], self.conv1d.bias  # [d_inner, K], [d_inner]
+        if mamba_kernels.supports(x, w, bias):
+            return _CausalConvSiluKernel.apply(x.contiguous(), w, bias)
+        return F.silu(self._causal_conv(x))
+
     def forward(self, x: Tensor, mask: Tensor | None = None) -> Tensor:
         xi, z = self.in_proj(x).chunk(2, dim=-1)  # [b, L, d_inner] each
         m = None if mask is None else mask.unsqueeze(-1).to(x.dtype)
         if m is not None:
             xi = xi * m  # masked steps enter the conv as zeros (= its own left padding)
-        xc = F.silu(self._causal_conv(xi))  # [b, L, d_inner]
+        xc = self._conv_silu(xi)  # [b, L, d_inner]
         dbc = self.x_proj(xc)  # [b, L, dt_rank + 2N]
         dt, b_sel, c_sel = dbc.split([self.dt_rank, self.d_state, self.d_state], dim=-1)
         delta = F.softplus(self.dt_proj(dt))  # [b, L, d_inner]

@@ -1,0 +1,82 @@
+"""Building, loading and threading of Mamba's fused CPU kernels (their values: test_mamba.py)."""
+import pytest
+import torch
+import torch.nn.functional as F
+
+from trajpred.models import mamba_kernels
+from trajpred.models.mamba import selective_scan, selective_scan_reference
+
+needs_compiler = pytest.mark.skipif(mamba_kernels.compiler() is None, reason="no C compiler here")
+
+
+@pytest.fixture
+def fresh_kernel(monkeypatch, tmp_path):
+    """An empty kernel cache and an unloaded kernel; the loaded one comes back afterwards."""
+    monkeypatch.setenv(mamba_kernels.ENV_CACHE, str(tmp_path / "kernels"))
+    mamba_kernels.kernel.cache_clear()
+    yield tmp_path / "kernels"
+    mamba_kernels.kernel.cache_clear()
+
+
+def _inputs(b, seed=0, dtype=torch.float64):
+    g = torch.Generator().manual_seed(seed)
+    d, L, n = 6, 5, 3
+    return [
+        torch.randn(b, d, L, generator=g, dtype=dtype),
+        F.softplus(torch.randn(b, d, L, generator=g, dtype=dtype)),
+        -torch.rand(d, n, generator=g, dtype=dtype) - 0.1,
+        torch.randn(b, n, L, generator=g, dtype=dtype),
+        torch.randn(b, n, L, generator=g, dtype=dtype),
+        torch.randn(d, generator=g, dtype=dtype),
+    ]
+
+
+@needs_compiler
+def test_rows_split_over_threads_give_the_same_values():
+    args = [a.requires_grad_() for a in _inputs(b=5 * mamba_kernels.MIN_ROWS_PER_THREAD)]
+    before = torch.get_num_threads()
+    results = []
+    try:
+        for threads in (1, 3):
+            torch.set_num_threads(threads)
+            assert len(mamba_kernels._ranges(args[0].shape[0])) == threads
+            y = selective_scan(*args)
+            results.append((y, *torch.autograd.grad((y * y).sum(), args)))
+    finally:
+        torch.set_num_threads(before)
+    for one, three in zip(*results):
+        torch.testing.assert_close(one, three, rtol=1e-12, atol=1e-12)  # gA: partial sums, another order
+
+
+@needs_compiler
+def test_builds_once_into_the_cache(fresh_kernel):
+    assert mamba_kernels.kernel() is not None
+    built = sorted(p.name for p in fresh_kernel.iterdir())
+    assert len(built) == 1 and built[0].startswith("mamba_cpu-") and built[0].endswith(".so")  # no temporaries left
+    mtime = (fresh_kernel / built[0]).stat().st_mtime_ns
+    mamba_kernels.kernel.cache_clear()
+    assert mamba_kernels.kernel() is not None
+    assert (fresh_kernel / built[0]).stat().st_mtime_ns == mtime  # loaded, not rebuilt
+
+
+def test_a_failed_build_warns_and_falls_back_to_torch(fresh_kernel, monkeypatch):
+    monkeypatch.setenv("CC", "false")  # a "compiler" that fails
+    with pytest.warns(UserWarning, match="mamba_cpu.c with false failed.*torch ops"):
+        assert mamba_kernels.kernel() is None
+    assert not fresh_kernel.exists() or not any(fresh_kernel.iterdir())  # nothing half-written
+    args = _inputs(b=2)
+    torch.testing.assert_close(selective_scan(*args), selective_scan_reference(*args), rtol=1e-12, atol=1e-12)
+
+
+def test_switched_off_by_the_environment(fresh_kernel, monkeypatch):
+    monkeypatch.setenv(mamba_kernels.ENV_SWITCH, "0")
+    assert mamba_kernels.kernel() is None
+    assert not mamba_kernels.supports(torch.zeros(1))
+
+
+def test_only_cpu_float32_and_float64_of_one_dtype():
+    assert not mamba_kernels.supports(torch.zeros(1, dtype=torch.bfloat16))
+    assert not mamba_kernels.supports(torch.zeros(1), torch.zeros(1, dtype=torch.float64))
+    args = _inputs(b=2, dtype=torch.float64)
+    half = selective_scan(*(a.to(torch.bfloat16) for a in args))  # the torch ops take what the kernel cannot
+    assert half.dtype == torch.bfloat16 and half.shape == args[0].shape

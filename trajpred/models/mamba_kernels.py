@@ -1,0 +1,201 @@
+"""Mamba's fused CPU kernels (``mamba_cpu.c``): build on first use, load, call.
+
+Two sequential parts of :class:`~trajpred.models.mamba.MambaBlock` dominate
+its CPU time as torch ops: the selective scan makes one pass over the
+``[b, N, d]`` state per torch op and step, and the causal depthwise conv (K
+shifted multiply-adds) allocates and zero-fills a padded copy per tap in its
+backward. The C kernels keep one batch row in cache and make one pass per
+step (the scan's backward recomputes the states, so nothing of size
+``[b, L, N, d]`` is kept between forward and backward), with ``exp``
+vectorised by glibc's vector math. They compute the same functions: tests
+hold them to float64 element-by-element references.
+
+Building: the system C compiler (``$CC``, else ``cc``) compiles the shipped
+source once per machine into ``$TRAJPRED_KERNEL_CACHE`` (default
+``~/.cache/trajpred/kernels``), named by a hash of the source, the flags, the
+compiler's version and the CPU's instruction-set flags (the build is
+``-march=native``), written to a temporary name and renamed, so concurrent
+sweep jobs never load a half-written library. No compiler, a failed build or
+``TRAJPRED_MAMBA_KERNELS=0``: :func:`kernel` returns None and the torch scan is
+used (a warning says why, once).
+
+Threads: ctypes releases the GIL during the call, so a batch is split into
+``torch.get_num_threads()`` row ranges run on a thread pool (no second OpenMP
+runtime beside torch's).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+SOURCE = Path(__file__).with_name("mamba_cpu.c")
+FLAGS = ("-O3", "-ffast-math", "-fopenmp-simd", "-march=native", "-fPIC", "-shared")
+#: Set to 0 to use the torch scan even where the kernel builds.
+ENV_SWITCH = "TRAJPRED_MAMBA_KERNELS"
+ENV_CACHE = "TRAJPRED_KERNEL_CACHE"
+#: Rows per thread below which splitting a batch costs more than it saves.
+MIN_ROWS_PER_THREAD = 16
+
+_SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
+
+
+def _cpu_flags() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("flags", "Features")):
+                return line
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get(ENV_CACHE) or Path.home() / ".cache" / "trajpred" / "kernels")
+
+
+def _build(compiler: str) -> Path:
+    version = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True).stdout
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), *FLAGS, version, _cpu_flags()]).encode()).hexdigest()[:16]
+    target = _cache_dir() / f"mamba_cpu-{key}.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.tmp")
+    os.close(fd)
+    try:
+        subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True, check=True)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def compiler() -> str | None:
+    """The C compiler the kernels are built with: ``$CC``, else ``cc`` or ``gcc`` on the PATH."""
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+@lru_cache(maxsize=1)
+def kernel() -> ctypes.CDLL | None:
+    """The loaded kernel library, or None (torch ops) with a warning naming the reason."""
+    if os.environ.get(ENV_SWITCH, "1") == "0":
+        return None
+    cc = compiler()
+    if cc is None:
+        warnings.warn("no C compiler (cc, gcc or $CC) found: Mamba runs as torch ops (slower)", stacklevel=2)
+        return None
+    try:
+        lib = ctypes.CDLL(str(_build(cc)))
+    except (OSError, subprocess.CalledProcessError) as err:
+        detail = getattr(err, "stderr", "") or str(err)
+        warnings.warn(f"building {SOURCE.name} with {cc} failed ({detail.strip()[:300]}): "
+                      "Mamba runs as torch ops (slower)", stacklevel=2)
+        return None
+    ptr, size = ctypes.c_void_p, ctypes.c_long
+    for suffix in _SUFFIX.values():
+        fwd = getattr(lib, f"scan_forward_{suffix}")
+        fwd.argtypes = [size] * 5 + [ptr] * 7
+        fwd.restype = ctypes.c_int
+        bwd = getattr(lib, f"scan_backward_{suffix}")
+        bwd.argtypes = [size] * 5 + [ptr] * 12
+        bwd.restype = ctypes.c_int
+        conv_fwd = getattr(lib, f"conv_silu_forward_{suffix}")
+        conv_fwd.argtypes = [size] * 5 + [ptr] * 4
+        conv_fwd.restype = ctypes.c_int
+        conv_bwd = getattr(lib, f"conv_silu_backward_{suffix}")
+        conv_bwd.argtypes = [size] * 5 + [ptr] * 7
+        conv_bwd.restype = ctypes.c_int
+    return lib
+
+
+def supports(*tensors: Tensor) -> bool:
+    """Whether the kernel can take these tensors: CPU, float32 or float64, one dtype, and it loads."""
+    first = tensors[0]
+    return (first.device.type == "cpu" and first.dtype in _SUFFIX
+            and all(t.device == first.device and t.dtype == first.dtype for t in tensors)
+            and kernel() is not None)
+
+
+@lru_cache(maxsize=4)
+def _pool(workers: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trajpred-mamba")
+
+
+def _ranges(rows: int) -> list[tuple[int, int]]:
+    parts = max(1, min(torch.get_num_threads(), rows // MIN_ROWS_PER_THREAD))
+    bounds = [rows * k // parts for k in range(parts + 1)]
+    return list(zip(bounds[:-1], bounds[1:]))
+
+
+def _run(fn, ranges: list[tuple[int, int]], args_of) -> None:
+    if len(ranges) == 1:
+        codes = [fn(*ranges[0], *args_of(0))]
+    else:
+        futures = [_pool(len(ranges)).submit(fn, lo, hi, *args_of(k)) for k, (lo, hi) in enumerate(ranges)]
+        codes = [f.result() for f in futures]
+    if any(codes):
+        raise MemoryError(f"{fn.__name__}: could not allocate its work buffer")
+
+
+def _p(t: Tensor | None) -> int | None:
+    return None if t is None else t.data_ptr()
+
+
+def scan_forward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None) -> Tensor:
+    """``y`` [b, L, d] of the scan. Shapes (contiguous): u, delta [b, L, d]; At [N, d]; B, C [b, L, N]; D [d]."""
+    b, length, d = u.shape
+    y = torch.empty_like(u)
+    fn = getattr(kernel(), f"scan_forward_{_SUFFIX[u.dtype]}")
+    common = (length, d, At.shape[0], _p(u), _p(delta), _p(At), _p(B), _p(C), _p(D), _p(y))
+    _run(fn, _ranges(b), lambda k: common)
+    return y
+
+
+def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None,
+             gy: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """Gradients ``(gu, gdelta, gA [d, N], gB, gC)`` of the scan for output gradient ``gy`` [b, L, d]."""
+    b, length, d = u.shape
+    ranges = _ranges(b)
+    gu, gdelta = torch.empty_like(u), torch.empty_like(delta)
+    gB, gC = torch.empty_like(B), torch.empty_like(C)
+    gAt = torch.zeros(len(ranges), *At.shape, dtype=At.dtype)  # one accumulator per range: no races
+    fn = getattr(kernel(), f"scan_backward_{_SUFFIX[u.dtype]}")
+    common = (length, d, At.shape[0], _p(u), _p(delta), _p(At), _p(B), _p(C), _p(D), _p(gy), _p(gu), _p(gdelta))
+    _run(fn, ranges, lambda k: (*common, _p(gAt[k]), _p(gB), _p(gC)))
+    return gu, gdelta, gAt.sum(0).T, gB, gC
+
+
+def conv_silu_forward(x: Tensor, wT: Tensor, bias: Tensor) -> Tensor:
+    """``silu(causal depthwise conv(x))`` [b, L, d]. Shapes (contiguous): x [b, L, d]; wT [K, d]; bias [d]."""
+    b, length, d = x.shape
+    out = torch.empty_like(x)
+    fn = getattr(kernel(), f"conv_silu_forward_{_SUFFIX[x.dtype]}")
+    common = (length, d, wT.shape[0], _p(x), _p(wT), _p(bias), _p(out))
+    _run(fn, _ranges(b), lambda k: common)
+    return out
+
+
+def conv_silu_backward(x: Tensor, wT: Tensor, bias: Tensor, go: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Gradients ``(gx [b, L, d], gwT [K, d], gbias [d])`` for output gradient ``go`` [b, L, d]."""
+    b, length, d = x.shape
+    ranges = _ranges(b)
+    gx = torch.empty_like(x)
+    gwT = torch.zeros(len(ranges), *wT.shape, dtype=wT.dtype)
+    gbias = torch.zeros(len(ranges), d, dtype=bias.dtype)
+    fn = getattr(kernel(), f"conv_silu_backward_{_SUFFIX[x.dtype]}")
+    common = (length, d, wT.shape[0], _p(x), _p(wT), _p(bias), _p(go), _p(gx))
+    _run(fn, ranges, lambda k: (*common, _p(gwT[k]), _p(gbias[k])))
+    return gx, gwT.sum(0), gbias.sum(0)
