@@ -65,7 +65,8 @@ class DenseBlocks:
         return x[self.graph, self.slot]
 
 
-def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor, blocks: DenseBlocks) -> Tensor:
+def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, blocks: DenseBlocks, *,
+                edge_embedding: Tensor | None = None) -> Tensor:
     """``conv(x, complete graph with self loops, edge_attr)`` evaluated on dense blocks.
 
     Args:
@@ -73,6 +74,8 @@ def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor, blocks: DenseBloc
         x: [S, n, F] node features (zeros in the padding).
         edge_attr: [S, n (target i), n (source j), D] edge features, self loops on the diagonal.
         blocks: the layout (its ``valid`` masks the padding).
+        edge_embedding: ``conv.lin_edge(edge_attr)`` [S, n, n, heads * out_channels], for a caller
+            that computes it more cheaply (then ``edge_attr`` is None).
 
     Returns:
         [S, n, heads * out_channels], as the PyG layer gives for each real node.
@@ -81,7 +84,10 @@ def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor, blocks: DenseBloc
     h, c = conv.heads, conv.out_channels
     xl = conv.lin_l(x).view(s, n, h, c)
     xr = conv.lin_r(x).view(s, n, h, c)
-    z = xr.unsqueeze(2) + xl.unsqueeze(1) + conv.lin_edge(edge_attr).view(s, n, n, h, c)
+    if (edge_attr is None) == (edge_embedding is None):
+        raise ValueError("gatv2_dense needs exactly one of edge_attr and edge_embedding")
+    edge = conv.lin_edge(edge_attr) if edge_embedding is None else edge_embedding
+    z = xr.unsqueeze(2) + xl.unsqueeze(1) + edge.view(s, n, n, h, c)
     logits = (F.leaky_relu(z, conv.negative_slope) * conv.att.view(1, 1, 1, h, c)).sum(-1)  # [S, i, j, H]
     pair = blocks.valid.unsqueeze(2) & blocks.valid.unsqueeze(1)
     logits = logits.masked_fill(~pair.unsqueeze(-1), float("-inf"))

@@ -155,8 +155,8 @@ class ProposedModel(TrajectoryModel):
         Q_all = self.decoder.process_noise(u_all.flatten(0, 1)).view(*u_all.shape[:2], STATE_DIM, STATE_DIM)
         P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
         covs = []
-        for k, F in enumerate(jacobians):
-            P = ekf_predict(P, F, Q_all[:, k])
+        for F, Q in zip(jacobians, Q_all.unbind(1)):  # unbind: one gradient buffer, not one per step
+            P = ekf_predict(P, F, Q)
             covs.append(P)
         state = torch.stack(states, dim=1)
         P_all = torch.stack(covs, dim=1)
