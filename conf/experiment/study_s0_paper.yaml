@@ -19,6 +19,7 @@ dynamics:
   structure: free
   integrator: euler
   damping_init: null
+  max_turn_rate: null
 decoder:
   stable: false
 system:

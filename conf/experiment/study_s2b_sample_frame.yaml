@@ -21,6 +21,7 @@ dynamics:
   structure: free
   integrator: euler
   damping_init: null
+  max_turn_rate: null
 decoder:
   stable: true
 system:

@@ -20,6 +20,7 @@ dynamics:
   structure: kinematic
   integrator: euler
   damping_init: null
+  max_turn_rate: null
 decoder:
   stable: true
 system:

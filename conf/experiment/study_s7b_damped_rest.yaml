@@ -20,6 +20,7 @@ dynamics:
   structure: kinematic
   integrator: euler
   damping_init: 2.0
+  max_turn_rate: null
 decoder:
   stable: true
 system:

@@ -127,6 +127,24 @@ class LinearSSMDynamics(Dynamics):
             the chosen step: ``I + hA``, ``+ (hA)^2/2`` (Heun), ``+ (hA)^3/6 +
             (hA)^4/24`` (RK4), the Taylor polynomial of ``exp(hA)``; with the
             kinematic structure the stability cap on ``d dt`` holds for Euler.
+        max_turn_rate: (kinematic structure, Euler) also let the control turn
+            the velocity: a learned readout gives each agent a turn rate
+            ``omega_t = w_max tanh(w . u_t / w_max)`` (rad/s, at most
+            ``max_turn_rate``), and the damped velocity is rotated by
+            ``theta_t = omega_t dt``:
+            ``v_{t+1} = R(theta_t) (I - dt D) v_t + dt B_v u_t``,
+            ``p_{t+1} = p_t + dt (v_t + B_p u_t)``.
+            Under the plain double integrator a sustained turn (a roundabout,
+            a curving walker) needs an acceleration that rotates with the
+            velocity, i.e. a control that keeps changing; here a constant
+            control is a constant turn rate, the unicycle model's turn
+            (Westny et al., 2023, found the unicycle and bicycle models best
+            for MTP-GO on rounD). A rotation keeps the speed, so every
+            eigenvalue of the velocity block, ``(1 - d dt) e^{+-i theta}``,
+            stays in the unit disc; the EKF Jacobian is
+            ``[[I, dt I], [0, R(theta)(I - dt D)]]`` per agent. ``w`` starts
+            at 0, so the model starts as the kinematic one. ``None``: off.
+            Needs the velocity in a fixed frame (not ``model.comoving``).
 
     Shapes:
         s: [A, 4]; u: [A, d_u]; returns s_next [A, 4], jacobian [A, 4, 4].
@@ -135,11 +153,20 @@ class LinearSSMDynamics(Dynamics):
     STRUCTURES = ("free", "kinematic", "velocity")
 
     def __init__(self, *, control_dim: int, b_init_scale: float = 0.5, structure: str = "free",
-                 integrator: str = "euler", damping_init: float | None = None) -> None:
+                 integrator: str = "euler", damping_init: float | None = None,
+                 max_turn_rate: float | None = None) -> None:
         super().__init__()
         self.integrator = _check_integrator(integrator)
         if structure not in self.STRUCTURES:
             raise ConfigError(f"dynamics.structure={structure!r}: expected one of {', '.join(self.STRUCTURES)}")
+        self.max_turn_rate = None if max_turn_rate is None else float(max_turn_rate)
+        if max_turn_rate is not None:
+            if structure != "kinematic" or integrator != "euler" or not max_turn_rate > 0:
+                raise ConfigError(
+                    f"dynamics.max_turn_rate={max_turn_rate!r}: expected a turn rate > 0 (rad/s), with "
+                    f"dynamics.structure=kinematic and dynamics.integrator=euler (got {structure!r}, {integrator!r})"
+                )
+            self.turn = nn.Parameter(torch.zeros(control_dim))
         self.control_dim = control_dim
         self.structure = structure
         if damping_init is not None and (structure != "kinematic" or not damping_init > 0):
@@ -160,6 +187,31 @@ class LinearSSMDynamics(Dynamics):
             raw = -6.0 if damping_init is None else float(inv_softplus(torch.tensor(float(damping_init))))
             self.raw_damping = nn.Parameter(torch.full((2,), raw))
         self.B = nn.Parameter(_control_matrix_init(STATE_DIM, control_dim, b_init_scale))
+
+    @property
+    def turns(self) -> bool:
+        """Whether the control also turns the velocity (``max_turn_rate``); needs a fixed-frame velocity."""
+        return self.max_turn_rate is not None
+
+    def turn_angle(self, u: Tensor, dt: float) -> Tensor:
+        """``theta = dt w_max tanh(w . u / w_max)`` [A] (rad) of :attr:`turns`."""
+        w_max = self.max_turn_rate
+        return dt * w_max * torch.tanh(u @ self.turn / w_max)
+
+    def _turning_step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+        theta = self.turn_angle(u, dt)
+        cos, sin = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
+        keep = 1.0 - dt * torch.clamp(self.damping, max=2.0 / dt)  # [2]: the damped share of each velocity
+        bu = u @ self.B.T
+        damped = s[:, 2:] * keep
+        v_next = torch.cat([cos * damped[:, :1] - sin * damped[:, 1:],
+                            sin * damped[:, :1] + cos * damped[:, 1:]], dim=-1) + dt * bu[:, 2:]
+        s_next = torch.cat([s[:, :2] + dt * (s[:, 2:] + bu[:, :2]), v_next], dim=-1)
+        eye2 = torch.eye(2, dtype=s.dtype, device=s.device).expand(s.shape[0], 2, 2)
+        rot = torch.cat([cos, -sin, sin, cos], dim=-1).view(-1, 2, 2)
+        jac = torch.cat([torch.cat([eye2, dt * eye2], dim=-1),
+                         torch.cat([torch.zeros_like(eye2), rot * keep], dim=-1)], dim=-2)  # R(theta) diag(keep)
+        return s_next, jac
 
     @property
     def velocity_command(self) -> bool:
@@ -183,6 +235,8 @@ class LinearSSMDynamics(Dynamics):
 
     def step(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """One step ``psi(s, u)`` of the chosen integrator."""
+        if self.turns:
+            return self._turning_step_and_jacobian(s, u, dt)[0]
         if self.velocity_command:
             v = u @ self.B.T
             return torch.cat([s[:, :2] + dt * v, v], dim=-1)
@@ -192,6 +246,8 @@ class LinearSSMDynamics(Dynamics):
 
     def jacobian(self, s: Tensor, u: Tensor, dt: float) -> Tensor:
         """``d psi / d s`` (analytic: the integrator's polynomial in ``hA``), broadcast to [A, 4, 4]."""
+        if self.turns:
+            return self._turning_step_and_jacobian(s, u, dt)[1]
         eye = torch.eye(STATE_DIM, dtype=s.dtype, device=s.device)
         if self.velocity_command:  # the velocity is replaced, the position kept
             keep = torch.diag(torch.tensor([1.0, 1.0, 0.0, 0.0], dtype=s.dtype, device=s.device))
@@ -205,13 +261,16 @@ class LinearSSMDynamics(Dynamics):
         return jac.expand(s.shape[0], STATE_DIM, STATE_DIM)
 
     def step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
+        if self.turns:
+            return self._turning_step_and_jacobian(s, u, dt)
         return self.step(s, u, dt), self.jacobian(s, u, dt)
 
     def matrices(self) -> dict[str, Tensor]:
-        """Learned ``A`` [4, 4] and ``B`` [4, d_u], or the velocity command's ``Bv`` [2, d_u] (interpretability export)."""
+        """Learned ``A`` [4, 4] and ``B`` [4, d_u] (and the turn readout ``w`` [d_u]), or the velocity
+        command's ``Bv`` [2, d_u] (interpretability export)."""
         if self.velocity_command:
             return {"Bv": self.B}
-        return {"A": self.system_matrix(), "B": self.B}
+        return {"A": self.system_matrix(), "B": self.B, **({"w_turn": self.turn} if self.turns else {})}
 
 
 class KoopmanDynamics(Dynamics):

@@ -111,6 +111,11 @@ class ProposedModel(TrajectoryModel):
         if comoving and not relative_state:
             raise ConfigError("model.comoving=true needs model.relative_state=true (the co-moving frame is relative)")
         self.comoving = bool(comoving)
+        if getattr(self.dynamics, "turns", False) and self.comoving:
+            raise ConfigError(
+                "dynamics.max_turn_rate needs model.comoving=false (the turn rotates the agent's velocity; in the "
+                "co-moving frame the state holds only its deviation from the last observed one)"
+            )
         if getattr(self.dynamics, "velocity_command", False) and not self.comoving:
             raise ConfigError(
                 "dynamics.structure=velocity needs model.comoving=true (the control commands the deviation from the "

@@ -1,0 +1,34 @@
+# @package _global_
+# Model study, step 12 (a, dynamics): on top of step 5, the control also sets a turn rate that rotates the
+# damped velocity (dynamics.max_turn_rate): a constant control is then a constant turn, the unicycle model's
+# turn (Westny et al. 2023: unicycle/bicycle models best on rounD). Under the double integrator a sustained
+# turn needs a control that keeps rotating, and H8 loses the roundabout's late horizon.
+defaults:
+  - override /model: proposed
+  - override /encoder: mixed
+  - override /decoder: graph
+  - override /dynamics: ssm
+# Every study knob is set here, so a step does not change with the defaults.
+model:
+  relative_state: true
+  comoving: false
+  context_dim: 0
+  control_dim: 16
+encoder:
+  relative: true
+  zero_head: false
+  expand: 4
+dynamics:
+  structure: kinematic
+  integrator: euler
+  damping_init: null
+  max_turn_rate: 2.0
+decoder:
+  stable: true
+system:
+  point_weight: 1.0
+  nll_trains_mean: true
+  warmup_loss: l2
+table: study
+row: s12_turn_rate
+label: + the control also turns the velocity (turn rate up to 2 rad/s)
