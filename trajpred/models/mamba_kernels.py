@@ -49,6 +49,8 @@ ENV_CACHE = "TRAJPRED_KERNEL_CACHE"
 MIN_ROWS_PER_THREAD = 16
 
 _SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
+#: The kernels of mamba_cpu.c and how many array arguments each takes after its five sizes.
+_POINTER_ARGS = {"scan_forward": 7, "scan_backward": 12, "conv_silu_forward": 4, "conv_silu_backward": 7}
 
 
 def _cpu_flags() -> str:
@@ -104,20 +106,11 @@ def kernel() -> ctypes.CDLL | None:
         warnings.warn(f"building {SOURCE.name} with {cc} failed ({detail.strip()[:300]}): "
                       "Mamba runs as torch ops (slower)", stacklevel=2)
         return None
-    ptr, size = ctypes.c_void_p, ctypes.c_long
-    for suffix in _SUFFIX.values():
-        fwd = getattr(lib, f"scan_forward_{suffix}")
-        fwd.argtypes = [size] * 5 + [ptr] * 7
-        fwd.restype = ctypes.c_int
-        bwd = getattr(lib, f"scan_backward_{suffix}")
-        bwd.argtypes = [size] * 5 + [ptr] * 12
-        bwd.restype = ctypes.c_int
-        conv_fwd = getattr(lib, f"conv_silu_forward_{suffix}")
-        conv_fwd.argtypes = [size] * 5 + [ptr] * 4
-        conv_fwd.restype = ctypes.c_int
-        conv_bwd = getattr(lib, f"conv_silu_backward_{suffix}")
-        conv_bwd.argtypes = [size] * 5 + [ptr] * 7
-        conv_bwd.restype = ctypes.c_int
+    for name, pointers in _POINTER_ARGS.items():
+        for suffix in _SUFFIX.values():
+            fn = getattr(lib, f"{name}_{suffix}")
+            fn.argtypes = [ctypes.c_long] * 5 + [ctypes.c_void_p] * pointers  # row range, L, d, N or K; arrays
+            fn.restype = ctypes.c_int
     return lib
 
 
