@@ -1,8 +1,9 @@
 # @package _global_
 # Model study, step 12 (a, dynamics): on top of step 5, the control also sets a turn rate that rotates the
 # damped velocity (dynamics.max_turn_rate): a constant control is then a constant turn, the unicycle model's
-# turn (Westny et al. 2023: unicycle/bicycle models best on rounD). Under the double integrator a sustained
-# turn needs a control that keeps rotating, and H8 loses the roundabout's late horizon.
+# turn term added to the double integrator (Westny et al. 2023 found integrators more accurate than the unicycle
+# and bicycle models themselves). Under the double integrator alone a sustained turn needs a control that keeps
+# rotating, and H8 loses the roundabout's late horizon.
 defaults:
   - override /model: proposed
   - override /encoder: mixed

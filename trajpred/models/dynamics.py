@@ -137,9 +137,10 @@ class LinearSSMDynamics(Dynamics):
             Under the plain double integrator a sustained turn (a roundabout,
             a curving walker) needs an acceleration that rotates with the
             velocity, i.e. a control that keeps changing; here a constant
-            control is a constant turn rate, the unicycle model's turn
-            (Westny et al., 2023, found the unicycle and bicycle models best
-            for MTP-GO on rounD). A rotation keeps the speed, so every
+            control is a constant turn rate, the unicycle model's turn term
+            added to the integrator, not replacing it (Westny et al., 2023,
+            found low-order integrators more accurate than the unicycle and
+            bicycle models for MTP-GO). A rotation keeps the speed, so every
             eigenvalue of the velocity block, ``(1 - d dt) e^{+-i theta}``,
             stays in the unit disc; the EKF Jacobian is
             ``[[I, dt I], [0, R(theta)(I - dt D)]]`` per agent. ``w`` starts
