@@ -80,3 +80,30 @@ def test_only_cpu_float32_and_float64_of_one_dtype():
     args = _inputs(b=2, dtype=torch.float64)
     half = selective_scan(*(a.to(torch.bfloat16) for a in args))  # the torch ops take what the kernel cannot
     assert half.dtype == torch.bfloat16 and half.shape == args[0].shape
+
+
+@needs_compiler
+def test_an_empty_batch_and_a_forked_child():
+    import multiprocessing
+
+    empty = [a.requires_grad_() for a in _inputs(b=0)]
+    y = selective_scan(*empty)
+    assert y.shape == (0, 6, 5)
+    y.sum().backward()
+    assert empty[2].grad is not None and float(empty[2].grad.abs().sum()) == 0.0
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        args = _inputs(b=4 * mamba_kernels.MIN_ROWS_PER_THREAD)
+        expected = selective_scan(*args)  # starts the thread pool in this process
+        ctx = multiprocessing.get_context("fork")
+        with ctx.Pool(1) as pool:  # the child must not wait on the parent's (absent) pool threads
+            got = pool.apply_async(_scan_in_child, (args,)).get(timeout=60)
+    finally:
+        torch.set_num_threads(before)
+    torch.testing.assert_close(got, expected, rtol=0, atol=0)
+
+
+def _scan_in_child(args):
+    torch.set_num_threads(2)
+    return selective_scan(*args)

@@ -127,6 +127,10 @@ def _pool(workers: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trajpred-mamba")
 
 
+# A forked child inherits the pool's objects but not its threads: it must start its own.
+os.register_at_fork(after_in_child=_pool.cache_clear)
+
+
 def _ranges(rows: int) -> list[tuple[int, int]]:
     parts = max(1, min(torch.get_num_threads(), rows // MIN_ROWS_PER_THREAD))
     bounds = [rows * k // parts for k in range(parts + 1)]
