@@ -276,10 +276,13 @@ class GraphControlDecoder(_ControlDecoder):
     def bandwidth(self) -> Tensor:
         return F.softplus(self.raw_bandwidth)
 
+    def _distance_weight(self, dp: Tensor) -> Tensor:
+        """``exp(-(|dp| / bw)^2)`` [..., 1] of position offsets ``dp`` [..., 2]."""
+        return torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
+
     def _edge_features(self, dp: Tensor, dv: Tensor) -> Tensor:
         """``(dp / pos_scale, dv / vel_scale, exp(-(|dp| / bw)^2))`` [..., 5] of source-minus-target offsets."""
-        w = torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
-        return torch.cat([dp / self.pos_scale, dv / self.vel_scale, w], dim=-1)
+        return torch.cat([dp / self.pos_scale, dv / self.vel_scale, self._distance_weight(dp)], dim=-1)
 
     def _dense_edge_embedding(self, sd: Tensor) -> Tensor:
         """``gnn.lin_edge`` of :meth:`_edge_features` on every pair of the dense blocks.
@@ -293,8 +296,7 @@ class GraphControlDecoder(_ControlDecoder):
         scale = sd.new_tensor([1 / self.pos_scale] * 2 + [1 / self.vel_scale] * 2)
         q = sd @ (W[:, :4] * scale).T  # [S, n, H C]
         dp = sd[..., :2].unsqueeze(1) - sd[..., :2].unsqueeze(2)  # [S, i, j, 2] = p_j - p_i
-        w = torch.exp(-(dp.pow(2).sum(-1, keepdim=True) / self.bandwidth**2))
-        return q.unsqueeze(1) - q.unsqueeze(2) + w * W[:, 4]
+        return q.unsqueeze(1) - q.unsqueeze(2) + self._distance_weight(dp) * W[:, 4]
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
           blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:

@@ -202,7 +202,7 @@ class LinearSSMDynamics(Dynamics):
     def _turning_step_and_jacobian(self, s: Tensor, u: Tensor, dt: float) -> tuple[Tensor, Tensor]:
         theta = self.turn_angle(u, dt)
         cos, sin = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
-        keep = 1.0 - dt * torch.clamp(self.damping, max=2.0 / dt)  # [2]: the damped share of each velocity
+        keep = 1.0 - dt * self.capped_damping(dt)  # [2]: the damped share of each velocity
         bu = u @ self.B.T
         damped = s[:, 2:] * keep
         v_next = torch.cat([cos * damped[:, :1] - sin * damped[:, 1:],
@@ -224,13 +224,17 @@ class LinearSSMDynamics(Dynamics):
         """Velocity damping ``d`` [2] (1/s) of the kinematic structure."""
         return F.softplus(self.raw_damping)
 
+    def capped_damping(self, dt: float) -> Tensor:
+        """The damping ``d`` [2] with ``d dt`` capped at 2: the Euler step's eigenvalue ``1 - d dt`` stays in [-1, 1]."""
+        return torch.clamp(self.damping, max=2.0 / dt)
+
     def system_matrix(self, dt: float | None = None) -> Tensor:
         """``A`` [4, 4]; for the kinematic structure with ``d dt`` capped at 2 when ``dt`` is given."""
         if self.velocity_command:
             raise ConfigError("dynamics.structure=velocity is a discrete step: it has no continuous-time A")
         if self.structure == "free":
             return self.A
-        d = self.damping if dt is None else torch.clamp(self.damping, max=2.0 / dt)
+        d = self.damping if dt is None else self.capped_damping(dt)
         a = double_integrator().to(d)
         return a - torch.diag(torch.cat([d.new_zeros(2), d]))
 

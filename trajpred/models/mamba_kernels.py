@@ -162,7 +162,7 @@ def scan_forward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: 
 
 
 def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None,
-             gy: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+                  gy: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
     """Gradients ``(gu, gdelta, gA [d, N], gB, gC)`` of the scan for output gradient ``gy`` [b, L, d]."""
     b, length, d = u.shape
     ranges = _ranges(b)
