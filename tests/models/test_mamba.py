@@ -76,6 +76,54 @@ def test_scan_manual_backward_matches_autograd_of_reference(impl):
     assert torch.autograd.gradcheck(lambda *a: selective_scan(*a, None), args[:5])
 
 
+def _naive_fused(u, raw, A, B, C, D, z, mask):
+    """:func:`_naive` with Mamba's fused options, by hand: Δ = log(1 + e^raw) (raw itself above 20, torch's
+    threshold) times the 0/1 step mask; the output times z / (1 + e^-z)."""
+    r = raw.detach().double().numpy()
+    delta = np.where(r > 20, r, np.log1p(np.exp(np.minimum(r, 20)))) * mask.double().numpy()[:, None, :]
+    y = _naive(u, torch.from_numpy(delta), A, B, C, D).numpy()
+    zz = z.detach().double().numpy()
+    return torch.from_numpy(y * zz / (1 + np.exp(-zz)))
+
+
+def test_scan_fused_softplus_mask_gate_equal_naive(impl):
+    """Δ's softplus and mask and the silu(z) gate (fused in the kernel) equal the hand-written recurrence,
+    values and gradients; a masked step carries the state untouched (its Δ is 0)."""
+    u, _, A, B, C, D = _random_scan_inputs(b=4, seed=3)
+    g = torch.Generator().manual_seed(4)
+    raw = torch.randn(4, 5, 7, generator=g, dtype=torch.float64) * 2
+    raw[0, 0, 0], raw[1, 2, 3] = 25.0, -30.0  # either side of softplus's linear and exp-tail regimes
+    z = torch.randn(4, 5, 7, generator=g, dtype=torch.float64)
+    mask = torch.ones(4, 7, dtype=torch.bool)
+    mask[1, :3] = False  # a late entry
+    mask[2, 4] = False  # a gap
+    kw = dict(z=z, delta_softplus=True, delta_mask=mask)
+    y = selective_scan(u, raw, A, B, C, D, **kw)
+    torch.testing.assert_close(y, _naive_fused(u, raw, A, B, C, D, z, mask), rtol=1e-12, atol=1e-12)
+    # each option alone is the same function as applying it outside the scan
+    torch.testing.assert_close(selective_scan(u, raw, A, B, C, D, delta_softplus=True),
+                               _naive(u, F.softplus(raw), A, B, C, D), rtol=1e-12, atol=1e-12)
+    delta = F.softplus(raw)
+    torch.testing.assert_close(selective_scan(u, delta, A, B, C, D, z=z), _naive(u, delta, A, B, C, D) * F.silu(z),
+                               rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(selective_scan(u, delta, A, B, C, D, delta_mask=mask),
+                               _naive(u, delta * mask[:, None], A, B, C, D), rtol=1e-12, atol=1e-12)
+    # gradients: against autograd through the reference loop, then numerically
+    args = [t.clone().requires_grad_() for t in (u, raw, A, B, C, D, z)]
+    w = torch.randn(4, 5, 7, generator=g, dtype=torch.float64)
+    fused = torch.autograd.grad((selective_scan(*args[:6], z=args[6], delta_softplus=True, delta_mask=mask) * w)
+                                .sum(), args)
+    ref = torch.autograd.grad((selective_scan_reference(*args[:6], z=args[6], delta_softplus=True, delta_mask=mask)
+                               * w).sum(), args)
+    for name, a, b in zip(("u", "raw", "A", "B", "C", "D", "z"), fused, ref):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-10, msg=f"d/d{name}")
+    assert fused[1][1, :, :3].abs().amax() == 0  # masked steps' Δ gets no gradient
+    small = [t[:2, :3, :5].detach().clone().requires_grad_() for t in (u, raw, z)]
+    assert torch.autograd.gradcheck(
+        lambda uu, rr, zz: selective_scan(uu, rr, A[:3], B[:2, :, :5], C[:2, :, :5], D[:3], z=zz,
+                                          delta_softplus=True, delta_mask=mask[:2, :5]), small)
+
+
 def test_causal_conv_equals_conv1d(impl):
     torch.manual_seed(0)
     block = MambaBlock(d_model=8).double()
@@ -124,3 +172,22 @@ def test_leading_masked_steps_equal_trimmed_sequence(impl):
     x_garbage = x.clone()
     x_garbage[:, :first] = 1e3
     torch.testing.assert_close(stack(x_garbage, mask)[:, first:], trimmed, rtol=1e-12, atol=1e-12)
+
+
+def test_block_on_the_kernels_equals_the_torch_ops(monkeypatch):
+    """MambaBlock with Δ's softplus, mask and gate inside the kernel: the same values and gradients as torch ops."""
+    if mamba_kernels.kernel() is None:
+        pytest.skip("the Mamba kernels do not build here")
+    torch.manual_seed(0)
+    block = MambaBlock(d_model=8).double()
+    x = torch.randn(3, 9, 8, dtype=torch.float64, requires_grad=True)
+    mask = torch.ones(3, 9, dtype=torch.bool)
+    mask[1, :4] = False
+    results = []
+    for kernels in (True, False):
+        if not kernels:
+            monkeypatch.setattr(mamba_kernels, "supports", lambda *tensors: False)
+        y = block(x * mask[..., None], mask)
+        results.append((y, *torch.autograd.grad((y * y.detach().cos()).sum(), [x, *block.parameters()])))
+    for a, b in zip(*results):
+        torch.testing.assert_close(a, b, rtol=1e-11, atol=1e-11)

@@ -33,7 +33,10 @@ def _inputs(b, seed=0, dtype=torch.float64):
 
 @needs_compiler
 def test_rows_split_over_threads_give_the_same_values():
-    args = [a.requires_grad_() for a in _inputs(b=5 * mamba_kernels.MIN_ROWS_PER_THREAD)]
+    b = 5 * mamba_kernels.MIN_ROWS_PER_THREAD
+    args = [a.requires_grad_() for a in _inputs(b=b)]
+    z = torch.randn_like(args[0]).requires_grad_()  # the fused gate, softplus and mask too
+    mask = torch.rand(b, args[0].shape[2], generator=torch.Generator().manual_seed(1)) > 0.2
     before = torch.get_num_threads()
     results = []
     try:
@@ -42,9 +45,11 @@ def test_rows_split_over_threads_give_the_same_values():
             assert len(mamba_kernels._ranges(args[0].shape[0])) == threads
             y = selective_scan(*args)
             results.append((y, *torch.autograd.grad((y * y).sum(), args)))
+            y = selective_scan(*args, z=z, delta_softplus=True, delta_mask=mask)
+            results.append((y, *torch.autograd.grad((y * y).sum(), [*args, z])))
     finally:
         torch.set_num_threads(before)
-    for one, three in zip(*results):
+    for one, three in [*zip(results[0], results[2]), *zip(results[1], results[3])]:
         torch.testing.assert_close(one, three, rtol=1e-12, atol=1e-12)  # gA: partial sums, another order
 
 

@@ -49,20 +49,35 @@ except ImportError:  # pragma: no cover - depends on the environment
     _fused_selective_scan = None
 
 
-def selective_scan_reference(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None) -> Tensor:
+def _scan_input(delta: Tensor, delta_softplus: bool, delta_mask: Tensor | None) -> Tensor:
+    """``softplus(delta)`` (if asked) times the step mask: the Δ the scan runs on. Shapes: [b, d, L]; mask [b, L]."""
+    delta = F.softplus(delta) if delta_softplus else delta
+    return delta if delta_mask is None else delta * delta_mask.to(delta.dtype).unsqueeze(1)
+
+
+def _gated(y: Tensor, z: Tensor | None) -> Tensor:
+    return y if z is None else y * F.silu(z)
+
+
+def selective_scan_reference(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None, *,
+                             z: Tensor | None = None, delta_softplus: bool = False,
+                             delta_mask: Tensor | None = None) -> Tensor:
     r"""Selective scan as a plain sequential loop (autograd does the backward).
 
     .. math::
-        h_t = \exp(\Delta_t A)\, h_{t-1} + \Delta_t B_t u_t, \qquad
-        y_t = C_t h_t + D u_t, \qquad h_{-1} = 0
+        \Delta_t = \mathrm{softplus}(\delta_t)\, m_t, \quad
+        h_t = \exp(\Delta_t A)\, h_{t-1} + \Delta_t B_t u_t, \quad
+        y_t = (C_t h_t + D u_t) \odot \mathrm{silu}(z_t), \quad h_{-1} = 0
 
-    Layout follows ``mamba_ssm.selective_scan_fn``.
+    (softplus only with ``delta_softplus``, ``m`` only with ``delta_mask``,
+    the gate only with ``z``). Layout and options follow
+    ``mamba_ssm.selective_scan_fn`` (``delta_mask`` is ours).
 
     Shapes:
-        u, delta: [b, d, L] (``delta`` already positive, e.g. after softplus).
-        A: [d, N] (negative real). B, C: [b, N, L]. D: [d] or None.
-        returns: [b, d, L]
+        u, delta, z: [b, d, L]. A: [d, N] (negative real). B, C: [b, N, L].
+        D: [d] or None. delta_mask: [b, L] or None. returns: [b, d, L]
     """
+    delta = _scan_input(delta, delta_softplus, delta_mask)
     b, d, length = u.shape
     h = u.new_zeros(b, d, A.shape[1])
     ys = []
@@ -73,7 +88,7 @@ def selective_scan_reference(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: 
     y = torch.stack(ys, dim=-1)
     if D is not None:
         y = y + D[:, None] * u
-    return y
+    return _gated(y, z)
 
 
 class _SelectiveScan(torch.autograd.Function):
@@ -148,24 +163,26 @@ class _SelectiveScan(torch.autograd.Function):
 
 
 class _SelectiveScanKernel(torch.autograd.Function):
-    """Selective scan through the fused C kernel (:mod:`~trajpred.models.mamba_kernels`), channel-last inputs.
+    """Selective scan through the fused C kernel (:mod:`~trajpred.models.mamba_kernels`), channel-last inputs,
+    with Δ's softplus and mask and the output gate inside the kernel.
 
-    Saves only its inputs: the backward kernel recomputes the states.
+    Saves only its inputs: the backward kernel recomputes Δ, the decays and the states.
     """
 
     @staticmethod
-    def forward(ctx, u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None) -> Tensor:
+    def forward(ctx, u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None,
+                z: Tensor | None, mask: Tensor | None, softplus: bool) -> Tensor:
         At = A.T.contiguous()
-        ctx.save_for_backward(u, delta, At, B, C, D)
-        return mamba_kernels.scan_forward(u, delta, At, B, C, D)
+        ctx.save_for_backward(u, delta, At, B, C, D, z, mask)
+        ctx.softplus = softplus
+        return mamba_kernels.scan_forward(u, delta, At, B, C, D, z=z, mask=mask, softplus=softplus)
 
     @staticmethod
     def backward(ctx, gy: Tensor):  # type: ignore[override]
-        u, delta, At, B, C, D = ctx.saved_tensors
-        gy = gy.contiguous()
-        gu, gdelta, gA, gB, gC = mamba_kernels.scan_backward(u, delta, At, B, C, D, gy)
-        gD = (gy * u).sum(dim=(0, 1)) if D is not None else None
-        return gu, gdelta, gA, gB, gC, gD
+        u, delta, At, B, C, D, z, mask = ctx.saved_tensors
+        gu, gdelta, gA, gB, gC, gD, gz = mamba_kernels.scan_backward(u, delta, At, B, C, D, gy.contiguous(), z=z,
+                                                                    mask=mask, softplus=ctx.softplus)
+        return gu, gdelta, gA, gB, gC, gD, gz, None, None
 
 
 class _CausalConvSiluKernel(torch.autograd.Function):
@@ -184,24 +201,31 @@ class _CausalConvSiluKernel(torch.autograd.Function):
         return gx, gwT.T, gbias
 
 
-def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None) -> Tensor:
+def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None, *,
+                   z: Tensor | None = None, delta_softplus: bool = False, delta_mask: Tensor | None = None) -> Tensor:
     r"""Selective scan (Mamba's S6 recurrence), eq. 12-13 of the paper.
 
-    Same function as :func:`selective_scan_reference`: on the CPU the fused C
-    kernel of :mod:`~trajpred.models.mamba_kernels` where it builds, else torch
-    ops vectorised over batch and channels with a time loop and a memory-lean
-    manual backward; on CUDA with ``mamba_ssm`` installed, its fused kernel.
+    Same function as :func:`selective_scan_reference` (its formula and
+    options): on the CPU the fused C kernel of
+    :mod:`~trajpred.models.mamba_kernels` where it builds, Δ's softplus and
+    mask and the ``silu(z)`` gate included; else torch ops vectorised over
+    batch and channels with a time loop and a memory-lean manual backward; on
+    CUDA with ``mamba_ssm`` installed, its fused kernel.
 
     Shapes:
-        u, delta: [b, d, L]. A: [d, N]. B, C: [b, N, L]. D: [d] or None.
-        returns: [b, d, L]
+        u, delta, z: [b, d, L]. A: [d, N]. B, C: [b, N, L]. D: [d] or None.
+        delta_mask: [b, L] (bool or 0/1) or None. returns: [b, d, L]
     """
     if _fused_selective_scan is not None and u.is_cuda:  # pragma: no cover - needs CUDA + mamba_ssm
+        softplus_inside = delta_softplus and delta_mask is None
+        delta = delta if softplus_inside else _scan_input(delta, delta_softplus, delta_mask)
         return _fused_selective_scan(
             u.contiguous(), delta.contiguous(), A.contiguous(), B.contiguous(), C.contiguous(),
-            None if D is None else D.contiguous(), delta_softplus=False,
+            None if D is None else D.contiguous(), z=None if z is None else z.contiguous(),
+            delta_softplus=softplus_inside,
         )
-    if mamba_kernels.supports(u, delta, A, B, C, *([] if D is None else [D])):
+    mask = None if delta_mask is None else delta_mask.to(u.dtype)
+    if mamba_kernels.supports(u, delta, A, B, C, *(t for t in (D, z, mask) if t is not None)):
         # [b, d, L] views of channel-last tensors (as MambaBlock passes them) transpose back without a copy
         y = _SelectiveScanKernel.apply(
             u.transpose(1, 2).contiguous(),
@@ -210,16 +234,22 @@ def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D:
             B.transpose(1, 2).contiguous(),
             C.transpose(1, 2).contiguous(),
             None if D is None else D.contiguous(),
+            None if z is None else z.transpose(1, 2).contiguous(),
+            None if mask is None else mask.contiguous(),
+            bool(delta_softplus),
         )
         return y.transpose(1, 2)
-    return selective_scan_ops(u, delta, A, B, C, D)
+    return selective_scan_ops(u, delta, A, B, C, D, z=z, delta_softplus=delta_softplus, delta_mask=delta_mask)
 
 
-def selective_scan_ops(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None) -> Tensor:
+def selective_scan_ops(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D: Tensor | None = None, *,
+                       z: Tensor | None = None, delta_softplus: bool = False,
+                       delta_mask: Tensor | None = None) -> Tensor:
     """:func:`selective_scan` as torch ops (time loop, manual backward): the fallback without the C kernel.
 
     Shapes: as :func:`selective_scan`.
     """
+    delta = _scan_input(delta, delta_softplus, delta_mask)
     tm = _SelectiveScan.apply(
         u.permute(2, 0, 1).contiguous(),
         delta.permute(2, 0, 1).contiguous(),
@@ -228,7 +258,7 @@ def selective_scan_ops(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor
         C.permute(2, 0, 1).contiguous(),
         None if D is None else D.contiguous(),
     )
-    return tm.permute(1, 2, 0)  # [L, b, d] -> [b, d, L] (view)
+    return _gated(tm.permute(1, 2, 0), z)  # [L, b, d] -> [b, d, L] (view)
 
 
 class MambaBlock(nn.Module):
@@ -324,14 +354,13 @@ class MambaBlock(nn.Module):
         xc = self._conv_silu(xi)  # [b, L, d_inner]
         dbc = self.x_proj(xc)  # [b, L, dt_rank + 2N]
         dt, b_sel, c_sel = dbc.split([self.dt_rank, self.d_state, self.d_state], dim=-1)
-        delta = F.softplus(self.dt_proj(dt))  # [b, L, d_inner]
-        if m is not None:
-            delta = delta * m  # Δ = 0: the state is carried through a masked step untouched
+        # Δ = softplus(dt_proj(dt)), 0 at masked steps (the state is carried through them untouched), and
+        # the silu(z) gate: inside the scan (fused on the CPU, as mamba_ssm's delta_softplus and z on CUDA)
         y = selective_scan(
-            xc.transpose(1, 2), delta.transpose(1, 2), self.A, b_sel.transpose(1, 2), c_sel.transpose(1, 2), self.D
+            xc.transpose(1, 2), self.dt_proj(dt).transpose(1, 2), self.A, b_sel.transpose(1, 2),
+            c_sel.transpose(1, 2), self.D, z=z.transpose(1, 2), delta_softplus=True, delta_mask=mask,
         )  # [b, d_inner, L]
-        y = y.transpose(1, 2) * F.silu(z)
-        out = self.out_proj(y)
+        out = self.out_proj(y.transpose(1, 2))
         return out if m is None else out * m
 
 

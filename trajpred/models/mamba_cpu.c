@@ -2,21 +2,24 @@
  *
  * 1. causal depthwise convolution + SiLU (MambaBlock's conv1d branch),
  *      o_t = silu(bias + sum_j w[j] x_{t-K+1+j}),   x_{<0} = 0;
- * 2. the selective scan (the S6 recurrence),
- *      h_t = exp(delta_t * A) h_{t-1} + delta_t B_t u_t,   y_t = C_t h_t + D u_t,   h_{-1} = 0
+ * 2. the selective scan (the S6 recurrence) with Mamba's fused input and output,
+ *      delta_t = softplus(raw_t) m_t,   h_t = exp(delta_t * A) h_{t-1} + delta_t B_t u_t,
+ *      y_t = (C_t h_t + D u_t) silu(z_t),   h_{-1} = 0
+ *    (softplus only if asked, m the optional step mask [b, L], the gate z optional: the options of
+ *    mamba_ssm's selective_scan_fn, delta_softplus and z, plus the mask).
  *
- * Layout is channel-last, as MambaBlock produces it: u, delta, y [b, L, d];
+ * Layout is channel-last, as MambaBlock produces it: u, delta (raw), z, y [b, L, d];
  * B, C [b, L, N]; At = A^T [N, d]; D [d] or NULL. One batch row at a time, its
- * state [N, d] kept in L1 cache and the channel loop vectorised (exp included,
+ * state [N, d] kept in L1 cache and the channel loop vectorised (exp, log1p included,
  * through glibc's vector math when built with -ffast-math -fopenmp-simd), so
  * each element is read once per step instead of once per elementwise torch
- * op. The backward recomputes the row's states instead of storing [b, L, N, d]
- * between forward and backward.
+ * op. The backward recomputes the row's deltas, decays and states instead of storing
+ * [b, L, N, d] between forward and backward.
  *
  * Each returns 0, or 1 if its work buffer could not be allocated.
  * Rows [row_begin, row_end) are processed; the caller runs disjoint ranges on
- * several threads. The gradient of A is accumulated into gAt [N, d], which must
- * be private to the range (the caller sums them).
+ * several threads. The gradients of A and D are accumulated into gAt [N, d] and gD [d],
+ * which must be private to the range (the caller sums them).
  *
  * Built and loaded by trajpred/models/mamba_kernels.py (ctypes; no Python API here).
  */
@@ -24,20 +27,35 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define DEFINE_SCAN(T, EXP, SUFFIX)                                                                     \
-    int scan_forward_##SUFFIX(long row_begin, long row_end, long L, long d, long N, const T *u,     \
-                               const T *delta, const T *At, const T *B, const T *C, const T *D, T *y) { \
-        T *h = (T *)malloc(sizeof(T) * (size_t)(N * d + d));                                         \
+/* Delta's activation, as torch.nn.functional.softplus (threshold 20): inline so the channel loops vectorise. */
+#define DEFINE_SOFTPLUS(T, EXP, LOG1P, SUFFIX)                                                          \
+    static inline T softplus_##SUFFIX(T r) { return r > (T)20 ? r : LOG1P(EXP(r > (T)20 ? (T)0 : r)); }                  \
+    static inline T sigmoid_##SUFFIX(T r) { return (T)1 / ((T)1 + EXP(-r)); }
+
+/* delta_t = softplus(raw_t) (if softplus) times mask_t (if mask), for one step of one row, into dl [d] */
+#define DELTA_STEP(T, SUFFIX)                                                                           \
+    {                                                                                                  \
+        const T mt = mask ? mask[i * L + t] : (T)1;                                                    \
+        _Pragma("omp simd") for (long c = 0; c < d; ++c)                                               \
+            dl[c] = (softplus ? softplus_##SUFFIX(rt[c]) : rt[c]) * mt;                                \
+    }
+
+#define DEFINE_SCAN(T, EXP, LOG1P, SUFFIX)                                                                     \
+    int scan_forward_##SUFFIX(long row_begin, long row_end, long L, long d, long N, long softplus,    \
+                               const T *u, const T *delta, const T *mask, const T *At, const T *B,     \
+                               const T *C, const T *D, const T *z, T *y) {                             \
+        T *h = (T *)malloc(sizeof(T) * (size_t)(N * d + 2 * d));                                     \
         if (!h) return 1;                                                                            \
-        T *du = h + N * d;                                                                           \
+        T *du = h + N * d, *dl = du + d;                                                             \
         for (long i = row_begin; i < row_end; ++i) {                                                 \
             memset(h, 0, sizeof(T) * (size_t)(N * d));                                               \
             for (long t = 0; t < L; ++t) {                                                           \
                 const long o = (i * L + t) * d, on = (i * L + t) * N;                                \
-                const T *ut = u + o, *dt = delta + o;                                                \
+                const T *ut = u + o, *rt = delta + o;                                                \
                 T *yt = y + o;                                                                       \
+                DELTA_STEP(T, SUFFIX)                                                                \
                 _Pragma("omp simd") for (long c = 0; c < d; ++c) {                                   \
-                    du[c] = dt[c] * ut[c];                                                           \
+                    du[c] = dl[c] * ut[c];                                                           \
                     yt[c] = D ? D[c] * ut[c] : (T)0;                                                 \
                 }                                                                                    \
                 for (long n = 0; n < N; ++n) {                                                       \
@@ -45,10 +63,14 @@
                     const T *an = At + n * d;                                                        \
                     T *hn = h + n * d;                                                               \
                     _Pragma("omp simd") for (long c = 0; c < d; ++c) {                               \
-                        const T hv = EXP(dt[c] * an[c]) * hn[c] + bn * du[c];                        \
+                        const T hv = EXP(dl[c] * an[c]) * hn[c] + bn * du[c];                        \
                         hn[c] = hv;                                                                  \
                         yt[c] += cn * hv;                                                            \
                     }                                                                                \
+                }                                                                                    \
+                if (z) {                                                                             \
+                    const T *zt = z + o;                                                             \
+                    _Pragma("omp simd") for (long c = 0; c < d; ++c) yt[c] *= zt[c] * sigmoid_##SUFFIX(zt[c]); \
                 }                                                                                    \
             }                                                                                        \
         }                                                                                            \
@@ -56,38 +78,62 @@
         return 0;                                                                                    \
     }                                                                                                \
                                                                                                      \
-    int scan_backward_##SUFFIX(long row_begin, long row_end, long L, long d, long N, const T *u,    \
-                                const T *delta, const T *At, const T *B, const T *C, const T *D,     \
-                                const T *gy, T *gu, T *gdelta, T *gAt, T *gB, T *gC) {               \
-        /* hs: the row's states [L, N, d]; gh: dLoss/dh_t [N, d]; du, ghb: [d] */                    \
-        T *hs = (T *)malloc(sizeof(T) * (size_t)(L * N * d + N * d + 2 * d));                        \
+    int scan_backward_##SUFFIX(long row_begin, long row_end, long L, long d, long N, long softplus,   \
+                                const T *u, const T *delta, const T *mask, const T *At, const T *B,    \
+                                const T *C, const T *D, const T *z, const T *gy, T *gu, T *gdelta,     \
+                                T *gAt, T *gB, T *gC, T *gD, T *gz) {                                  \
+        /* hs, as: the row's states and decays exp(delta_t A) [L, N, d]; dls, fs: its deltas and their \
+         * derivatives d delta / d raw [L, d]; gh: dLoss/dh_t [N, d]; du, ghb, ge (dLoss/d(pre-gate   \
+         * y_t)), yp (pre-gate y_t), sz (sigmoid(z_t)): [d] */                                       \
+        T *hs = (T *)malloc(sizeof(T) * (size_t)(2 * L * N * d + 2 * L * d + N * d + 5 * d));        \
         if (!hs) return 1;                                                                           \
-        T *gh = hs + L * N * d, *du = gh + N * d, *ghb = du + d;                                     \
+        T *as = hs + L * N * d, *dls = as + L * N * d, *fs = dls + L * d, *gh = fs + L * d;          \
+        T *du = gh + N * d, *ghb = du + d, *ge = ghb + d, *yp = ge + d, *sz = yp + d;                \
         for (long i = row_begin; i < row_end; ++i) {                                                 \
-            for (long t = 0; t < L; ++t) { /* recompute the states */                                \
+            for (long t = 0; t < L; ++t) { /* recompute deltas, decays and states */                 \
                 const long o = (i * L + t) * d, on = (i * L + t) * N;                                \
-                const T *ut = u + o, *dt = delta + o;                                                \
+                const T *ut = u + o, *rt = delta + o;                                                \
+                T *dl = dls + t * d, *f = fs + t * d;                                                \
+                const T mt = mask ? mask[i * L + t] : (T)1;                                          \
+                if (softplus) {                                                                      \
+                    _Pragma("omp simd") for (long c = 0; c < d; ++c) {                               \
+                        const T e = EXP(rt[c] > (T)20 ? (T)0 : rt[c]); /* softplus' = sigmoid */      \
+                        dl[c] = (rt[c] > (T)20 ? rt[c] : LOG1P(e)) * mt;                              \
+                        f[c] = (rt[c] > (T)20 ? (T)1 : e / ((T)1 + e)) * mt;                          \
+                    }                                                                                \
+                } else {                                                                             \
+                    _Pragma("omp simd") for (long c = 0; c < d; ++c) {                               \
+                        dl[c] = rt[c] * mt;                                                          \
+                        f[c] = mt;                                                                   \
+                    }                                                                                \
+                }                                                                                    \
                 for (long n = 0; n < N; ++n) {                                                       \
                     const T bn = B[on + n];                                                          \
                     const T *an = At + n * d;                                                        \
-                    T *hn = hs + (t * N + n) * d;                                                    \
+                    T *hn = hs + (t * N + n) * d, *a = as + (t * N + n) * d;                         \
                     const T *hp = hn - N * d;                                                        \
                     if (t == 0) {                                                                    \
-                        _Pragma("omp simd") for (long c = 0; c < d; ++c) hn[c] = bn * dt[c] * ut[c]; \
+                        _Pragma("omp simd") for (long c = 0; c < d; ++c) hn[c] = bn * dl[c] * ut[c]; \
                     } else {                                                                         \
-                        _Pragma("omp simd") for (long c = 0; c < d; ++c)                             \
-                            hn[c] = EXP(dt[c] * an[c]) * hp[c] + bn * dt[c] * ut[c];                 \
+                        _Pragma("omp simd") for (long c = 0; c < d; ++c) {                           \
+                            a[c] = EXP(dl[c] * an[c]);                                               \
+                            hn[c] = a[c] * hp[c] + bn * dl[c] * ut[c];                               \
+                        }                                                                            \
                     }                                                                                \
                 }                                                                                    \
             }                                                                                        \
             memset(gh, 0, sizeof(T) * (size_t)(N * d));                                              \
             for (long t = L - 1; t >= 0; --t) {                                                      \
                 const long o = (i * L + t) * d, on = (i * L + t) * N;                                \
-                const T *ut = u + o, *dt = delta + o, *gyt = gy + o;                                 \
+                const T *ut = u + o, *gyt = gy + o, *dl = dls + t * d;                               \
                 T *gut = gu + o, *gdt = gdelta + o;                                                  \
+                const T *zt = z ? z + o : 0;                                                         \
                 _Pragma("omp simd") for (long c = 0; c < d; ++c) {                                   \
-                    du[c] = dt[c] * ut[c];                                                           \
+                    du[c] = dl[c] * ut[c];                                                           \
                     ghb[c] = 0;                                                                      \
+                    sz[c] = z ? sigmoid_##SUFFIX(zt[c]) : (T)1;                                      \
+                    ge[c] = z ? gyt[c] * zt[c] * sz[c] : gyt[c];                                     \
+                    yp[c] = D ? D[c] * ut[c] : (T)0;                                                 \
                 }                                                                                    \
                 for (long n = 0; n < N; ++n) {                                                       \
                     const T bn = B[on + n], cn = C[on + n];                                          \
@@ -95,8 +141,9 @@
                     T *ghn = gh + n * d;                                                             \
                     T gc = 0, gb = 0;                                                                \
                     _Pragma("omp simd reduction(+ : gc, gb)") for (long c = 0; c < d; ++c) {         \
-                        gc += hn[c] * gyt[c];                                                        \
-                        const T g = ghn[c] + cn * gyt[c];                                            \
+                        gc += hn[c] * ge[c];                                                         \
+                        yp[c] += cn * hn[c];                                                         \
+                        const T g = ghn[c] + cn * ge[c];                                             \
                         ghn[c] = g;                                                                  \
                         ghb[c] += bn * g;                                                            \
                         gb += g * du[c];                                                             \
@@ -104,21 +151,30 @@
                     gC[on + n] = gc;                                                                 \
                     gB[on + n] = gb;                                                                 \
                 }                                                                                    \
+                T *gzt = z ? gz + o : 0;                                                             \
                 _Pragma("omp simd") for (long c = 0; c < d; ++c) {                                   \
-                    gut[c] = ghb[c] * dt[c] + (D ? gyt[c] * D[c] : (T)0);                            \
+                    gut[c] = ghb[c] * dl[c] + (D ? ge[c] * D[c] : (T)0);                             \
                     gdt[c] = ghb[c] * ut[c];                                                         \
+                    if (D) gD[c] += ge[c] * ut[c];                                                   \
+                    /* silu'(z) = s (1 + z (1 - s)), s = sigmoid(z) */                               \
+                    if (z) gzt[c] = gyt[c] * yp[c] * sz[c] * ((T)1 + zt[c] * ((T)1 - sz[c]));        \
                 }                                                                                    \
-                if (t == 0) continue; /* h_{-1} = 0: the first step's decay has no gradient */       \
-                for (long n = 0; n < N; ++n) {                                                       \
-                    const T *an = At + n * d, *hp = hs + ((t - 1) * N + n) * d;                      \
-                    T *ghn = gh + n * d, *gan = gAt + n * d;                                         \
-                    _Pragma("omp simd") for (long c = 0; c < d; ++c) {                               \
-                        const T a = EXP(dt[c] * an[c]);                                              \
-                        const T gp = ghn[c] * hp[c] * a; /* dLoss / d(delta_t A) */                  \
-                        gan[c] += gp * dt[c];                                                        \
-                        gdt[c] += gp * an[c];                                                        \
-                        ghn[c] *= a;                                                                 \
+                if (t > 0) { /* h_{-1} = 0: the first step's decay has no gradient */                \
+                    for (long n = 0; n < N; ++n) {                                                   \
+                        const T *an = At + n * d, *hp = hs + ((t - 1) * N + n) * d;                  \
+                        const T *a = as + (t * N + n) * d;                                           \
+                        T *ghn = gh + n * d, *gan = gAt + n * d;                                     \
+                        _Pragma("omp simd") for (long c = 0; c < d; ++c) {                           \
+                            const T gp = ghn[c] * hp[c] * a[c]; /* dLoss / d(delta_t A) */           \
+                            gan[c] += gp * dl[c];                                                    \
+                            gdt[c] += gp * an[c];                                                    \
+                            ghn[c] *= a[c];                                                          \
+                        }                                                                            \
                     }                                                                                \
+                }                                                                                    \
+                if (softplus || mask) { /* from dLoss/d(delta_t) to dLoss/d(raw_t) */                \
+                    const T *f = fs + t * d;                                                         \
+                    _Pragma("omp simd") for (long c = 0; c < d; ++c) gdt[c] *= f[c];                 \
                 }                                                                                    \
             }                                                                                        \
         }                                                                                            \
@@ -187,7 +243,9 @@
         return 0;                                                                                    \
     }
 
-DEFINE_SCAN(float, expf, f32)
-DEFINE_SCAN(double, exp, f64)
+DEFINE_SOFTPLUS(float, expf, log1pf, f32)
+DEFINE_SOFTPLUS(double, exp, log1p, f64)
+DEFINE_SCAN(float, expf, log1pf, f32)
+DEFINE_SCAN(double, exp, log1p, f64)
 DEFINE_CONV(float, expf, f32)
 DEFINE_CONV(double, exp, f64)

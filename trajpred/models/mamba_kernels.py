@@ -49,8 +49,9 @@ ENV_CACHE = "TRAJPRED_KERNEL_CACHE"
 MIN_ROWS_PER_THREAD = 16
 
 _SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
-#: The kernels of mamba_cpu.c and how many array arguments each takes after its five sizes.
-_POINTER_ARGS = {"scan_forward": 7, "scan_backward": 12, "conv_silu_forward": 4, "conv_silu_backward": 7}
+#: The kernels of mamba_cpu.c: how many integer arguments each takes (row range, sizes, flags), then arrays.
+_SIGNATURES = {"scan_forward": (6, 9), "scan_backward": (6, 16), "conv_silu_forward": (5, 4),
+               "conv_silu_backward": (5, 7)}
 
 
 def _cpu_flags() -> str:
@@ -106,10 +107,10 @@ def kernel() -> ctypes.CDLL | None:
         warnings.warn(f"building {SOURCE.name} with {cc} failed ({detail.strip()[:300]}): "
                       "Mamba runs as torch ops (slower)", stacklevel=2)
         return None
-    for name, pointers in _POINTER_ARGS.items():
+    for name, (integers, pointers) in _SIGNATURES.items():
         for suffix in _SUFFIX.values():
             fn = getattr(lib, f"{name}_{suffix}")
-            fn.argtypes = [ctypes.c_long] * 5 + [ctypes.c_void_p] * pointers  # row range, L, d, N or K; arrays
+            fn.argtypes = [ctypes.c_long] * integers + [ctypes.c_void_p] * pointers
             fn.restype = ctypes.c_int
     return lib
 
@@ -151,28 +152,35 @@ def _p(t: Tensor | None) -> int | None:
     return None if t is None else t.data_ptr()
 
 
-def scan_forward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None) -> Tensor:
-    """``y`` [b, L, d] of the scan. Shapes (contiguous): u, delta [b, L, d]; At [N, d]; B, C [b, L, N]; D [d]."""
+def scan_forward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None, *,
+                 z: Tensor | None = None, mask: Tensor | None = None, softplus: bool = False) -> Tensor:
+    """``y`` [b, L, d] of the scan, ``delta`` raw (``softplus``, then times ``mask``, in the kernel), gated by
+    ``silu(z)``. Shapes (contiguous): u, delta, z [b, L, d]; mask [b, L]; At [N, d]; B, C [b, L, N]; D [d]."""
     b, length, d = u.shape
     y = torch.empty_like(u)
     fn = getattr(kernel(), f"scan_forward_{_SUFFIX[u.dtype]}")
-    common = (length, d, At.shape[0], _p(u), _p(delta), _p(At), _p(B), _p(C), _p(D), _p(y))
+    common = (length, d, At.shape[0], int(softplus), _p(u), _p(delta), _p(mask), _p(At), _p(B), _p(C), _p(D),
+              _p(z), _p(y))
     _run(fn, _ranges(b), lambda k: common)
     return y
 
 
-def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None,
-                  gy: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-    """Gradients ``(gu, gdelta, gA [d, N], gB, gC)`` of the scan for output gradient ``gy`` [b, L, d]."""
+def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None, gy: Tensor, *,
+                  z: Tensor | None = None, mask: Tensor | None = None, softplus: bool = False) -> tuple[Tensor, ...]:
+    """Gradients ``(gu, gdelta, gA [d, N], gB, gC, gD or None, gz or None)`` of :func:`scan_forward` (``gdelta``
+    with respect to the raw ``delta``) for output gradient ``gy`` [b, L, d]."""
     b, length, d = u.shape
     ranges = _ranges(b)
     gu, gdelta = torch.empty_like(u), torch.empty_like(delta)
     gB, gC = torch.empty_like(B), torch.empty_like(C)
+    gz = None if z is None else torch.empty_like(z)
     gAt = torch.zeros(len(ranges), *At.shape, dtype=At.dtype)  # one accumulator per range: no races
+    gD = None if D is None else torch.zeros(len(ranges), d, dtype=D.dtype)
     fn = getattr(kernel(), f"scan_backward_{_SUFFIX[u.dtype]}")
-    common = (length, d, At.shape[0], _p(u), _p(delta), _p(At), _p(B), _p(C), _p(D), _p(gy), _p(gu), _p(gdelta))
-    _run(fn, ranges, lambda k: (*common, _p(gAt[k]), _p(gB), _p(gC)))
-    return gu, gdelta, gAt.sum(0).T, gB, gC
+    common = (length, d, At.shape[0], int(softplus), _p(u), _p(delta), _p(mask), _p(At), _p(B), _p(C), _p(D),
+              _p(z), _p(gy), _p(gu), _p(gdelta))
+    _run(fn, ranges, lambda k: (*common, _p(gAt[k]), _p(gB), _p(gC), None if gD is None else _p(gD[k]), _p(gz)))
+    return gu, gdelta, gAt.sum(0).T, gB, gC, None if gD is None else gD.sum(0), gz
 
 
 def conv_silu_forward(x: Tensor, wT: Tensor, bias: Tensor) -> Tensor:
