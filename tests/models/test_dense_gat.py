@@ -1,12 +1,15 @@
 """Dense-block GATv2 equals PyG's GATv2Conv on complete graphs; the proposed model's two paths agree."""
 from __future__ import annotations
 
+import numpy as np
+import pytest
 import torch
 from torch_geometric.nn import GATv2Conv
 
 from trajpred.data.synthetic import highway_batch
 from trajpred.bench.model import _loss, build_model, compose_model_config
-from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
+from trajpred.models import cpu_kernels
+from trajpred.models.dense_gat import DenseBlocks, gatv2_dense, pair_logits
 
 
 def complete_graph_edges(ptr: torch.Tensor) -> torch.Tensor:
@@ -47,7 +50,56 @@ def test_blocks_are_used_only_for_complete_graphs_with_little_padding():
     assert not lopsided.pays_off(lopsided.complete_edges())  # 8 x 40 x 40 pairs for 1607 real ones
 
 
-def test_proposed_model_dense_and_edge_list_decoders_agree():
+@pytest.fixture(params=["kernel", "torch"])
+def impl(request, monkeypatch):
+    """Run a test on the fused pair-logits kernel (where it builds) and on the torch ops it replaces."""
+    if request.param == "torch":
+        monkeypatch.setattr(cpu_kernels, "supports", lambda *tensors: False)
+    elif cpu_kernels.kernel() is None:
+        pytest.skip("the CPU kernels do not build here")
+    return request.param
+
+
+def _naive_pair_logits(a, b, w, e, att, valid, heads, slope):
+    """Pair by pair, channel by channel, in float64; NaN where a padding node is (the caller masks those)."""
+    a, b, w, e, att = (t.detach().double().numpy() for t in (a, b, w, e, att))
+    S, n, K = a.shape
+    C = K // heads
+    out = np.full((S, n, n, heads), np.nan)
+    for s in range(S):
+        for i in range(n):
+            for j in range(n):
+                if not (valid[s, i] and valid[s, j]):
+                    continue
+                for h in range(heads):
+                    total = 0.0
+                    for c in range(h * C, (h + 1) * C):
+                        v = a[s, i, c] + b[s, j, c] + w[s, i, j] * e[c]
+                        total += att[c] * (v if v > 0 else slope * v)
+                    out[s, i, j, h] = total
+    return torch.from_numpy(out)
+
+
+def test_pair_logits_equal_the_naive_sum(impl):
+    g = torch.Generator().manual_seed(0)
+    S, n, heads, C = 3, 4, 2, 3
+    a, b = (torch.randn(S, n, heads * C, generator=g, dtype=torch.float64) for _ in range(2))
+    w = torch.rand(S, n, n, generator=g, dtype=torch.float64)
+    e, att = (torch.randn(heads * C, generator=g, dtype=torch.float64) for _ in range(2))
+    valid = torch.tensor([[1, 1, 1, 1], [1, 1, 0, 0], [1, 0, 0, 0]], dtype=torch.bool)  # padding, a lone node
+    args = [t.requires_grad_() for t in (a, b, w, e, att)]
+    out = pair_logits(*args, valid, heads=heads, slope=0.2)
+    ref = _naive_pair_logits(*args, valid, heads, 0.2)
+    pair = (valid.unsqueeze(2) & valid.unsqueeze(1)).unsqueeze(-1).expand_as(ref)
+    torch.testing.assert_close(out[pair], ref[pair], rtol=1e-12, atol=1e-12)
+    # gradients through the valid pairs only (as gatv2_dense masks the rest): numerically
+    weights = torch.randn(S, n, n, heads, generator=g, dtype=torch.float64) * pair
+    assert torch.autograd.gradcheck(lambda *t: (pair_logits(*t, valid, heads=heads, slope=0.2) * weights).sum(), args)
+    grads = torch.autograd.grad((out * weights).sum(), args)
+    assert grads[0][2, 1:].abs().amax() == 0 and grads[2][1, 2:].abs().amax() == 0  # padding: no gradient
+
+
+def test_proposed_model_dense_and_edge_list_decoders_agree(impl):
     cfg = compose_model_config(data="sim_highway", model="proposed")
     torch.manual_seed(0)
     net = build_model(cfg).double()

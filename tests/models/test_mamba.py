@@ -3,7 +3,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from trajpred.models import mamba_kernels
+from trajpred.models import cpu_kernels
 from trajpred.models.mamba import MambaBlock, MambaStack, selective_scan, selective_scan_reference
 
 
@@ -11,11 +11,11 @@ from trajpred.models.mamba import MambaBlock, MambaStack, selective_scan, select
 def impl(request, monkeypatch):
     """Run a test on the fused C kernels (where a compiler is) and on the torch ops they replace."""
     if request.param == "torch":
-        monkeypatch.setattr(mamba_kernels, "supports", lambda *tensors: False)
-    elif not mamba_kernels.compiler():
+        monkeypatch.setattr(cpu_kernels, "supports", lambda *tensors: False)
+    elif not cpu_kernels.compiler():
         pytest.skip("no C compiler: the kernels cannot be built here")
     else:
-        assert mamba_kernels.kernel() is not None, "a compiler is here but the Mamba kernels did not build"
+        assert cpu_kernels.kernel() is not None, "a compiler is here but the Mamba kernels did not build"
     return request.param
 
 
@@ -176,7 +176,7 @@ def test_leading_masked_steps_equal_trimmed_sequence(impl):
 
 def test_block_on_the_kernels_equals_the_torch_ops(monkeypatch):
     """MambaBlock with Δ's softplus, mask and gate inside the kernel: the same values and gradients as torch ops."""
-    if mamba_kernels.kernel() is None:
+    if cpu_kernels.kernel() is None:
         pytest.skip("the Mamba kernels do not build here")
     torch.manual_seed(0)
     block = MambaBlock(d_model=8).double()
@@ -186,7 +186,7 @@ def test_block_on_the_kernels_equals_the_torch_ops(monkeypatch):
     results = []
     for kernels in (True, False):
         if not kernels:
-            monkeypatch.setattr(mamba_kernels, "supports", lambda *tensors: False)
+            monkeypatch.setattr(cpu_kernels, "supports", lambda *tensors: False)
         y = block(x * mask[..., None], mask)
         results.append((y, *torch.autograd.grad((y * y.detach().cos()).sum(), [x, *block.parameters()])))
     for a, b in zip(*results):

@@ -284,28 +284,29 @@ class GraphControlDecoder(_ControlDecoder):
         """``(dp / pos_scale, dv / vel_scale, exp(-(|dp| / bw)^2))`` [..., 5] of source-minus-target offsets."""
         return torch.cat([dp / self.pos_scale, dv / self.vel_scale, self._distance_weight(dp)], dim=-1)
 
-    def _dense_edge_embedding(self, sd: Tensor) -> Tensor:
-        """``gnn.lin_edge`` of :meth:`_edge_features` on every pair of the dense blocks.
+    def _dense_edge_terms(self, sd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``gnn.lin_edge`` of :meth:`_edge_features` on every pair of the dense blocks, as
+        ``q_j - q_i + w_ij e`` (:func:`~trajpred.models.dense_gat.gatv2_dense`'s ``edge_terms``).
 
         The features are linear in the offsets ``s_j - s_i`` except the distance weight, so the
-        offsets' part is a difference of per-node projections: no ``[S, n, n, 5]`` features and
+        offsets' part is a difference of per-node projections ``q``: no ``[S, n, n, 5]`` features and
         no matmul over the pairs (it was the decoder's costliest backward). Same function.
-        Shapes: sd [S, n, 4] -> [S, n (target i), n (source j), heads * out_channels].
+        Shapes: sd [S, n, 4] -> q [S, n, heads * out_channels], w [S, n (target i), n (source j)],
+        e [heads * out_channels].
         """
         W = self.gnn.lin_edge.weight  # [H C, 5]; GATv2Conv's lin_edge has no bias
         scale = sd.new_tensor([1 / self.pos_scale] * 2 + [1 / self.vel_scale] * 2)
-        q = sd @ (W[:, :4] * scale).T  # [S, n, H C]
+        q = sd @ (W[:, :4] * scale).T
         dp = sd[..., :2].unsqueeze(1) - sd[..., :2].unsqueeze(2)  # [S, i, j, 2] = p_j - p_i
-        return q.unsqueeze(1) - q.unsqueeze(2) + self._distance_weight(dp) * W[:, 4]
+        return q, self._distance_weight(dp).squeeze(-1), W[:, 4]
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
           blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
         feat = self.state_features(s, s_ref)
         gate = self.mlp_u(self.control_features(u, context))
         if blocks is not None and self.dense_attention:
-            embedding = self._dense_edge_embedding(blocks.to_dense(s))
-            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), None, blocks,
-                                                  edge_embedding=embedding))
+            terms = self._dense_edge_terms(blocks.to_dense(s))
+            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), None, blocks, edge_terms=terms))
             return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * gate
         n = s.shape[0]
         loops = torch.arange(n, device=s.device).expand(2, n)

@@ -6,8 +6,10 @@ There, attention over padded ``[samples, n, n]`` blocks replaces the edge
 list's gathers and scatters by batched dense ops. :class:`DenseBlocks` maps
 nodes to blocks; :func:`gatv2_dense` evaluates a ``GATv2Conv``'s own modules
 (``lin_l``, ``lin_r``, ``lin_edge``, ``att``, ``res``, ``bias``) on them.
-The PyG layer stays the reference (tested equal) and the path for graphs
-that are not complete or would pad too much.
+With a rank-one edge term (the graph decoder's), the logits of all pairs are
+one fused CPU kernel (:func:`pair_logits`). The PyG layer stays the reference
+(tested equal) and the path for graphs that are not complete or would pad too
+much.
 """
 from __future__ import annotations
 
@@ -17,6 +19,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 from torch_geometric.nn import GATv2Conv
+
+from trajpred.models import cpu_kernels
 
 
 @dataclass(frozen=True)
@@ -65,8 +69,57 @@ class DenseBlocks:
         return x[self.graph, self.slot]
 
 
+class _PairLogitsKernel(torch.autograd.Function):
+    """:func:`pair_logits` through the fused C kernel; saves its inputs, the backward recomputes the rest."""
+
+    @staticmethod
+    def forward(ctx, a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: Tensor, heads: int,
+                slope: float) -> Tensor:
+        ctx.save_for_backward(a, b, w, e, att, valid)
+        ctx.heads, ctx.slope = heads, slope
+        return cpu_kernels.pair_logits_forward(a, b, w, e, att, valid, heads=heads, slope=slope)
+
+    @staticmethod
+    def backward(ctx, g: Tensor):  # type: ignore[override]
+        grads = cpu_kernels.pair_logits_backward(*ctx.saved_tensors, g.contiguous(), heads=ctx.heads, slope=ctx.slope)
+        return *grads, None, None, None
+
+
+def pair_logits(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: Tensor, *, heads: int,
+                slope: float) -> Tensor:
+    r"""GATv2 attention logits of every pair of a dense block with a rank-one edge term.
+
+    .. math::
+        l_{s,i,j,h} = \sum_{c \in h} \mathrm{att}_c\, \mathrm{LeakyReLU}(a_{s,i,c} + b_{s,j,c} + w_{s,i,j}\, e_c)
+
+    (Brody et al., 2022, eq. 7, with the target's and the source's parts
+    ``a``, ``b`` and an edge embedding ``w_ij e``). On the CPU one fused
+    kernel (:mod:`~trajpred.models.cpu_kernels`), else torch ops; the pairs
+    with a padding node are for the caller to mask (the kernel gives 0).
+
+    Args:
+        a: target part [S, n, K] (K = heads x channels, head-major).
+        b: source part [S, n, K].
+        w: per-pair weight [S, n (target i), n (source j)].
+        e: edge column [K].
+        att: attention vector [K].
+        valid: [S, n] bool, a real node.
+        heads: H.
+        slope: LeakyReLU's negative slope.
+
+    Shapes:
+        returns [S, n, n, H].
+    """
+    s, n, k = a.shape
+    if cpu_kernels.supports(a, b, w, e, att):
+        return _PairLogitsKernel.apply(a.contiguous(), b.contiguous(), w.contiguous(), e.contiguous(),
+                                       att.contiguous(), valid.to(a.dtype).contiguous(), heads, float(slope))
+    z = a.unsqueeze(2) + b.unsqueeze(1) + w.unsqueeze(-1) * e
+    return (F.leaky_relu(z, slope) * att).view(s, n, n, heads, k // heads).sum(-1)
+
+
 def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, blocks: DenseBlocks, *,
-                edge_embedding: Tensor | None = None) -> Tensor:
+                edge_terms: tuple[Tensor, Tensor, Tensor] | None = None) -> Tensor:
     """``conv(x, complete graph with self loops, edge_attr)`` evaluated on dense blocks.
 
     Args:
@@ -74,26 +127,32 @@ def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, blocks: De
         x: [S, n, F] node features (zeros in the padding).
         edge_attr: [S, n (target i), n (source j), D] edge features, self loops on the diagonal.
         blocks: the layout (its ``valid`` masks the padding).
-        edge_embedding: ``conv.lin_edge(edge_attr)`` [S, n, n, heads * out_channels], for a caller
-            that computes it more cheaply (then ``edge_attr`` is None).
+        edge_terms: ``(q, w, e)`` for a caller whose ``conv.lin_edge(edge_attr)`` is
+            ``q_j - q_i + w_ij e`` (q [S, n, heads * out_channels], w [S, n, n], e
+            [heads * out_channels]; then ``edge_attr`` is None): the logits are then
+            :func:`pair_logits` of ``xr - q`` and ``xl + q``, the same function.
 
     Returns:
         [S, n, heads * out_channels], as the PyG layer gives for each real node.
     """
     s, n, _ = x.shape
     h, c = conv.heads, conv.out_channels
-    xl = conv.lin_l(x).view(s, n, h, c)
-    xr = conv.lin_r(x).view(s, n, h, c)
-    if (edge_attr is None) == (edge_embedding is None):
-        raise ValueError("gatv2_dense needs exactly one of edge_attr and edge_embedding")
-    edge = conv.lin_edge(edge_attr) if edge_embedding is None else edge_embedding
-    z = xr.unsqueeze(2) + xl.unsqueeze(1) + edge.view(s, n, n, h, c)
-    logits = (F.leaky_relu(z, conv.negative_slope) * conv.att.view(1, 1, 1, h, c)).sum(-1)  # [S, i, j, H]
+    xl = conv.lin_l(x)
+    xr = conv.lin_r(x)
+    if (edge_attr is None) == (edge_terms is None):
+        raise ValueError("gatv2_dense needs exactly one of edge_attr and edge_terms")
+    if edge_terms is not None:
+        q, w, e = edge_terms
+        logits = pair_logits(xr - q, xl + q, w, e, conv.att.reshape(-1), blocks.valid, heads=h,
+                             slope=conv.negative_slope)
+    else:
+        z = (xr.view(s, n, 1, h, c) + xl.view(s, 1, n, h, c) + conv.lin_edge(edge_attr).view(s, n, n, h, c))
+        logits = (F.leaky_relu(z, conv.negative_slope) * conv.att.view(1, 1, 1, h, c)).sum(-1)  # [S, i, j, H]
     pair = blocks.valid.unsqueeze(2) & blocks.valid.unsqueeze(1)
     logits = logits.masked_fill(~pair.unsqueeze(-1), float("-inf"))
     alpha = torch.softmax(logits, dim=2).nan_to_num(0.0)  # a padding row has no pair: all -inf
     alpha = F.dropout(alpha, p=conv.dropout, training=conv.training)
-    out = torch.einsum("sijh,sjhc->sihc", alpha, xl).reshape(s, n, h * c)
+    out = torch.einsum("sijh,sjhc->sihc", alpha, xl.view(s, n, h, c)).reshape(s, n, h * c)
     if conv.res is not None:
         out = out + conv.res(x)
     if conv.bias is not None:

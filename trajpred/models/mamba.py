@@ -5,7 +5,7 @@ features. This module provides
 
 * :func:`selective_scan` — the selective scan ``h_t = exp(Δ_t A) h_{t-1} +
   Δ_t B_t u_t``, ``y_t = C_t h_t + D u_t``: on the CPU the fused C kernel of
-  :mod:`~trajpred.models.mamba_kernels` where it builds, else
+  :mod:`~trajpred.models.cpu_kernels` where it builds, else
   :func:`selective_scan_ops`, torch ops vectorised over batch and channels
   (loop over time only, ``T_obs <= 15``) with a hand-written backward that
   stores one state tensor instead of autograd's per-step intermediates. On
@@ -40,7 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from trajpred.models import mamba_kernels
+from trajpred.models import cpu_kernels
 from trajpred.models.softplus import inv_softplus
 
 try:  # optional fused CUDA kernel; not needed (and not installed) on CPU
@@ -163,7 +163,7 @@ class _SelectiveScan(torch.autograd.Function):
 
 
 class _SelectiveScanKernel(torch.autograd.Function):
-    """Selective scan through the fused C kernel (:mod:`~trajpred.models.mamba_kernels`), channel-last inputs,
+    """Selective scan through the fused C kernel (:mod:`~trajpred.models.cpu_kernels`), channel-last inputs,
     with Δ's softplus and mask and the output gate inside the kernel.
 
     Saves only its inputs: the backward kernel recomputes Δ, the decays and the states.
@@ -175,12 +175,12 @@ class _SelectiveScanKernel(torch.autograd.Function):
         At = A.T.contiguous()
         ctx.save_for_backward(u, delta, At, B, C, D, z, mask)
         ctx.softplus = softplus
-        return mamba_kernels.scan_forward(u, delta, At, B, C, D, z=z, mask=mask, softplus=softplus)
+        return cpu_kernels.scan_forward(u, delta, At, B, C, D, z=z, mask=mask, softplus=softplus)
 
     @staticmethod
     def backward(ctx, gy: Tensor):  # type: ignore[override]
         u, delta, At, B, C, D, z, mask = ctx.saved_tensors
-        gu, gdelta, gA, gB, gC, gD, gz = mamba_kernels.scan_backward(u, delta, At, B, C, D, gy.contiguous(), z=z,
+        gu, gdelta, gA, gB, gC, gD, gz = cpu_kernels.scan_backward(u, delta, At, B, C, D, gy.contiguous(), z=z,
                                                                     mask=mask, softplus=ctx.softplus)
         return gu, gdelta, gA, gB, gC, gD, gz, None, None
 
@@ -192,12 +192,12 @@ class _CausalConvSiluKernel(torch.autograd.Function):
     def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
         wT = weight.T.contiguous()  # [K, d]
         ctx.save_for_backward(x, wT, bias)
-        return mamba_kernels.conv_silu_forward(x, wT, bias)
+        return cpu_kernels.conv_silu_forward(x, wT, bias)
 
     @staticmethod
     def backward(ctx, go: Tensor):  # type: ignore[override]
         x, wT, bias = ctx.saved_tensors
-        gx, gwT, gbias = mamba_kernels.conv_silu_backward(x, wT, bias, go.contiguous())
+        gx, gwT, gbias = cpu_kernels.conv_silu_backward(x, wT, bias, go.contiguous())
         return gx, gwT.T, gbias
 
 
@@ -207,7 +207,7 @@ def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D:
 
     Same function as :func:`selective_scan_reference` (its formula and
     options): on the CPU the fused C kernel of
-    :mod:`~trajpred.models.mamba_kernels` where it builds, Δ's softplus and
+    :mod:`~trajpred.models.cpu_kernels` where it builds, Δ's softplus and
     mask and the ``silu(z)`` gate included; else torch ops vectorised over
     batch and channels with a time loop and a memory-lean manual backward; on
     CUDA with ``mamba_ssm`` installed, its fused kernel.
@@ -225,7 +225,7 @@ def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D:
             delta_softplus=softplus_inside,
         )
     mask = None if delta_mask is None else delta_mask.to(u.dtype)
-    if mamba_kernels.supports(u, delta, A, B, C, *(t for t in (D, z, mask) if t is not None)):
+    if cpu_kernels.supports(u, delta, A, B, C, *(t for t in (D, z, mask) if t is not None)):
         # [b, d, L] views of channel-last tensors (as MambaBlock passes them) transpose back without a copy
         y = _SelectiveScanKernel.apply(
             u.transpose(1, 2).contiguous(),
@@ -342,7 +342,7 @@ class MambaBlock(nn.Module):
     def _conv_silu(self, x: Tensor) -> Tensor:
         """``silu(_causal_conv(x))``, fused on the CPU where the kernel builds. Shapes: [b, L, d_inner]."""
         w, bias = self.conv1d.weight[:, 0, :], self.conv1d.bias  # [d_inner, K], [d_inner]
-        if mamba_kernels.supports(x, w, bias):
+        if cpu_kernels.supports(x, w, bias):
             return _CausalConvSiluKernel.apply(x.contiguous(), w, bias)
         return F.silu(self._causal_conv(x))
 

@@ -1,4 +1,4 @@
-/* Mamba's two sequential kernels for the CPU, forward and backward, fused:
+/* Fused CPU kernels, forward and backward: Mamba's two sequential parts and the dense GATv2's pair logits.
  *
  * 1. causal depthwise convolution + SiLU (MambaBlock's conv1d branch),
  *      o_t = silu(bias + sum_j w[j] x_{t-K+1+j}),   x_{<0} = 0;
@@ -21,7 +21,13 @@
  * several threads. The gradients of A and D are accumulated into gAt [N, d] and gD [d],
  * which must be private to the range (the caller sums them).
  *
- * Built and loaded by trajpred/models/mamba_kernels.py (ctypes; no Python API here).
+ * 3. the attention logits of a GATv2 on dense blocks whose edge term is rank one (the graph decoder's:
+ *      offsets' projections folded into a and b, the distance weight w_ij times a column e),
+ *      logit_{s,i,j,h} = sum_{c in head h} att_c leaky_relu(a_{s,i,c} + b_{s,j,c} + w_{s,i,j} e_c),
+ *    on the valid pairs (both nodes real; 0 elsewhere): one pass over the pairs instead of five
+ *    [S, n, n, H, C] torch ops; the backward recomputes the pre-activation.
+ *
+ * Built and loaded by trajpred/models/cpu_kernels.py (ctypes; no Python API here).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -243,9 +249,91 @@
         return 0;                                                                                    \
     }
 
+/* Pair logits (3. above). a, b [S, n, K], K = H x Cc head-major; w [S, n, n]; e, att [K]; valid [S, n] 0/1;
+ * slope: leaky_relu's negative slope (a pointer: one calling convention for every argument of the dtype).
+ * Rows are samples s. The backward's ge and gatt [K] accumulate (private to the range). */
+#define DEFINE_PAIR(T, SUFFIX)                                                                          \
+    int pair_logits_forward_##SUFFIX(long s_begin, long s_end, long n, long H, long Cc, const T *a,   \
+                                     const T *b, const T *w, const T *e, const T *att, const T *valid, \
+                                     const T *slope_p, T *logits) {                                    \
+        const long K = H * Cc;                                                                       \
+        const T slope = *slope_p;                                                                    \
+        T *act = (T *)malloc(sizeof(T) * (size_t)K);                                                 \
+        if (!act) return 1;                                                                          \
+        for (long s = s_begin; s < s_end; ++s)                                                       \
+            for (long i = 0; i < n; ++i) {                                                           \
+                const T *ai = a + (s * n + i) * K;                                                   \
+                for (long j = 0; j < n; ++j) {                                                       \
+                    T *lg = logits + ((s * n + i) * n + j) * H;                                      \
+                    if (valid[s * n + i] == 0 || valid[s * n + j] == 0) {                            \
+                        for (long h = 0; h < H; ++h) lg[h] = 0;                                      \
+                        continue;                                                                    \
+                    }                                                                                \
+                    const T *bj = b + (s * n + j) * K, wij = w[(s * n + i) * n + j];                 \
+                    _Pragma("omp simd") for (long k = 0; k < K; ++k) {                               \
+                        const T v = ai[k] + bj[k] + wij * e[k];                                      \
+                        act[k] = att[k] * (v > 0 ? v : slope * v);                                   \
+                    }                                                                                \
+                    for (long h = 0; h < H; ++h) {                                                   \
+                        T acc = 0;                                                                   \
+                        _Pragma("omp simd reduction(+ : acc)") for (long c = 0; c < Cc; ++c) acc += act[h * Cc + c]; \
+                        lg[h] = acc;                                                                 \
+                    }                                                                                \
+                }                                                                                    \
+            }                                                                                        \
+        free(act);                                                                                   \
+        return 0;                                                                                    \
+    }                                                                                                \
+                                                                                                     \
+    int pair_logits_backward_##SUFFIX(long s_begin, long s_end, long n, long H, long Cc, const T *a,  \
+                                      const T *b, const T *w, const T *e, const T *att,              \
+                                      const T *valid, const T *slope_p, const T *glogits, T *ga,     \
+                                      T *gb, T *gw, T *ge, T *gatt) {                                \
+        const long K = H * Cc;                                                                       \
+        const T slope = *slope_p;                                                                    \
+        T *gl = (T *)malloc(sizeof(T) * (size_t)K); /* the pair's logit gradient, per channel */      \
+        if (!gl) return 1;                                                                           \
+        for (long s = s_begin; s < s_end; ++s) {                                                     \
+            memset(ga + s * n * K, 0, sizeof(T) * (size_t)(n * K));                                  \
+            memset(gb + s * n * K, 0, sizeof(T) * (size_t)(n * K));                                  \
+            for (long i = 0; i < n; ++i) {                                                           \
+                const T *ai = a + (s * n + i) * K;                                                   \
+                T *gai = ga + (s * n + i) * K;                                                       \
+                for (long j = 0; j < n; ++j) {                                                       \
+                    T *gwij = gw + (s * n + i) * n + j;                                              \
+                    if (valid[s * n + i] == 0 || valid[s * n + j] == 0) {                            \
+                        *gwij = 0;                                                                   \
+                        continue;                                                                    \
+                    }                                                                                \
+                    const T *bj = b + (s * n + j) * K, wij = w[(s * n + i) * n + j];                 \
+                    const T *g = glogits + ((s * n + i) * n + j) * H;                                \
+                    T *gbj = gb + (s * n + j) * K;                                                   \
+                    for (long h = 0; h < H; ++h)                                                     \
+                        for (long c = 0; c < Cc; ++c) gl[h * Cc + c] = g[h];                         \
+                    T acc = 0;                                                                       \
+                    _Pragma("omp simd reduction(+ : acc)") for (long k = 0; k < K; ++k) {            \
+                        const T v = ai[k] + bj[k] + wij * e[k];                                      \
+                        const T dact = v > 0 ? (T)1 : slope; /* leaky_relu' */                       \
+                        const T gv = gl[k] * att[k] * dact;                                          \
+                        gatt[k] += gl[k] * v * dact;                                                 \
+                        gai[k] += gv;                                                                \
+                        gbj[k] += gv;                                                                \
+                        ge[k] += gv * wij;                                                           \
+                        acc += gv * e[k];                                                            \
+                    }                                                                                \
+                    *gwij = acc;                                                                     \
+                }                                                                                    \
+            }                                                                                        \
+        }                                                                                            \
+        free(gl);                                                                                    \
+        return 0;                                                                                    \
+    }
+
 DEFINE_SOFTPLUS(float, expf, log1pf, f32)
 DEFINE_SOFTPLUS(double, exp, log1p, f64)
 DEFINE_SCAN(float, expf, log1pf, f32)
 DEFINE_SCAN(double, exp, log1p, f64)
 DEFINE_CONV(float, expf, f32)
 DEFINE_CONV(double, exp, f64)
+DEFINE_PAIR(float, f32)
+DEFINE_PAIR(double, f64)

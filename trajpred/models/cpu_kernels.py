@@ -1,14 +1,18 @@
-"""Mamba's fused CPU kernels (``mamba_cpu.c``): build on first use, load, call.
+"""Fused CPU kernels (``cpu_kernels.c``): build on first use, load, call.
 
-Two sequential parts of :class:`~trajpred.models.mamba.MambaBlock` dominate
+Mamba: two sequential parts of :class:`~trajpred.models.mamba.MambaBlock` dominate
 its CPU time as torch ops: the selective scan makes one pass over the
 ``[b, N, d]`` state per torch op and step, and the causal depthwise conv (K
 shifted multiply-adds) allocates and zero-fills a padded copy per tap in its
 backward. The C kernels keep one batch row in cache and make one pass per
 step (the scan's backward recomputes the states, so nothing of size
 ``[b, L, N, d]`` is kept between forward and backward), with ``exp``
-vectorised by glibc's vector math. They compute the same functions: tests
-hold them to float64 element-by-element references.
+vectorised by glibc's vector math. The decoder's dense GATv2
+(:func:`~trajpred.models.dense_gat.pair_logits`): the attention logits of
+every pair, ``sum_c att_c leaky_relu(a_ic + b_jc + w_ij e_c)``, as one pass
+over the pairs instead of five torch ops on ``[S, n, n, heads, channels]``
+tensors and their backward. They compute the same functions: tests hold them
+to float64 element-by-element references.
 
 Building: the system C compiler (``$CC``, else ``cc``) compiles the shipped
 source once per machine into ``$TRAJPRED_KERNEL_CACHE`` (default
@@ -16,7 +20,7 @@ source once per machine into ``$TRAJPRED_KERNEL_CACHE`` (default
 compiler's version and the CPU's instruction-set flags (the build is
 ``-march=native``), written to a temporary name and renamed, so concurrent
 sweep jobs never load a half-written library. No compiler, a failed build or
-``TRAJPRED_MAMBA_KERNELS=0``: :func:`kernel` returns None and the torch scan is
+``TRAJPRED_CPU_KERNELS=0``: :func:`kernel` returns None and the torch ops are
 used (a warning says why, once).
 
 Threads: ctypes releases the GIL during the call, so a batch is split into
@@ -40,18 +44,18 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-SOURCE = Path(__file__).with_name("mamba_cpu.c")
+SOURCE = Path(__file__).with_name("cpu_kernels.c")
 FLAGS = ("-O3", "-ffast-math", "-fopenmp-simd", "-march=native", "-fPIC", "-shared")
-#: Set to 0 to use the torch scan even where the kernel builds.
-ENV_SWITCH = "TRAJPRED_MAMBA_KERNELS"
+#: Set to 0 to use the torch ops even where the kernels build.
+ENV_SWITCH = "TRAJPRED_CPU_KERNELS"
 ENV_CACHE = "TRAJPRED_KERNEL_CACHE"
 #: Rows per thread below which splitting a batch costs more than it saves.
 MIN_ROWS_PER_THREAD = 16
 
 _SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
-#: The kernels of mamba_cpu.c: how many integer arguments each takes (row range, sizes, flags), then arrays.
+#: The kernels of cpu_kernels.c: how many integer arguments each takes (row range, sizes, flags), then arrays.
 _SIGNATURES = {"scan_forward": (6, 9), "scan_backward": (6, 16), "conv_silu_forward": (5, 4),
-               "conv_silu_backward": (5, 7)}
+               "conv_silu_backward": (5, 7), "pair_logits_forward": (5, 8), "pair_logits_backward": (5, 13)}
 
 
 def _cpu_flags() -> str:
@@ -71,7 +75,7 @@ def _cache_dir() -> Path:
 def _build(compiler: str) -> Path:
     version = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True).stdout
     key = hashlib.sha256("\0".join([SOURCE.read_text(), *FLAGS, version, _cpu_flags()]).encode()).hexdigest()[:16]
-    target = _cache_dir() / f"mamba_cpu-{key}.so"
+    target = _cache_dir() / f"cpu_kernels-{key}.so"
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -98,14 +102,14 @@ def kernel() -> ctypes.CDLL | None:
         return None
     cc = compiler()
     if cc is None:
-        warnings.warn("no C compiler (cc, gcc or $CC) found: Mamba runs as torch ops (slower)", stacklevel=2)
+        warnings.warn("no C compiler (cc, gcc or $CC) found: the fused ops run as torch ops (slower)", stacklevel=2)
         return None
     try:
         lib = ctypes.CDLL(str(_build(cc)))
     except (OSError, subprocess.CalledProcessError) as err:
         detail = getattr(err, "stderr", "") or str(err)
         warnings.warn(f"building {SOURCE.name} with {cc} failed ({detail.strip()[:300]}): "
-                      "Mamba runs as torch ops (slower)", stacklevel=2)
+                      "the fused ops run as torch ops (slower)", stacklevel=2)
         return None
     for name, (integers, pointers) in _SIGNATURES.items():
         for suffix in _SUFFIX.values():
@@ -125,7 +129,7 @@ def supports(*tensors: Tensor) -> bool:
 
 @lru_cache(maxsize=4)
 def _pool(workers: int) -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trajpred-mamba")
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trajpred-kernels")
 
 
 # A forked child inherits the pool's objects but not its threads: it must start its own.
@@ -204,3 +208,36 @@ def conv_silu_backward(x: Tensor, wT: Tensor, bias: Tensor, go: Tensor) -> tuple
     common = (length, d, wT.shape[0], _p(x), _p(wT), _p(bias), _p(go), _p(gx))
     _run(fn, ranges, lambda k: (*common, _p(gwT[k]), _p(gbias[k])))
     return gx, gwT.sum(0), gbias.sum(0)
+
+
+
+def pair_logits_forward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: Tensor, *,
+                        heads: int, slope: float) -> Tensor:
+    """``sum_c att_c leaky_relu(a_ic + b_jc + w_ij e_c)`` per head [S, n, n, heads] on valid pairs, 0 elsewhere.
+
+    Shapes (contiguous): a, b [S, n, K] (K = heads x channels, head-major); w [S, n, n]; e, att [K];
+    valid [S, n] (0/1 in the dtype of ``a``).
+    """
+    s, n, k = a.shape
+    out = a.new_empty(s, n, n, heads)
+    slope_t = torch.tensor([slope], dtype=a.dtype)
+    fn = getattr(kernel(), f"pair_logits_forward_{_SUFFIX[a.dtype]}")
+    common = (n, heads, k // heads, _p(a), _p(b), _p(w), _p(e), _p(att), _p(valid), _p(slope_t), _p(out))
+    _run(fn, _ranges(s), lambda i: common)
+    return out
+
+
+def pair_logits_backward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: Tensor, g: Tensor, *,
+                         heads: int, slope: float) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """Gradients ``(ga, gb, gw, ge, gatt)`` of :func:`pair_logits_forward` for the logits' gradient ``g``."""
+    s, n, k = a.shape
+    ranges = _ranges(s)
+    ga, gb, gw = torch.empty_like(a), torch.empty_like(b), torch.empty_like(w)
+    ge = torch.zeros(len(ranges), k, dtype=a.dtype)  # one accumulator per range: no races
+    gatt = torch.zeros(len(ranges), k, dtype=a.dtype)
+    slope_t = torch.tensor([slope], dtype=a.dtype)
+    fn = getattr(kernel(), f"pair_logits_backward_{_SUFFIX[a.dtype]}")
+    common = (n, heads, k // heads, _p(a), _p(b), _p(w), _p(e), _p(att), _p(valid), _p(slope_t), _p(g), _p(ga),
+              _p(gb), _p(gw))
+    _run(fn, ranges, lambda i: (*common, _p(ge[i]), _p(gatt[i])))
+    return ga, gb, gw, ge.sum(0), gatt.sum(0)

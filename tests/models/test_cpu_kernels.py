@@ -1,21 +1,21 @@
-"""Building, loading and threading of Mamba's fused CPU kernels (their values: test_mamba.py)."""
+"""Building, loading and threading of the fused CPU kernels (their values: test_mamba.py, test_dense_gat.py)."""
 import pytest
 import torch
 import torch.nn.functional as F
 
-from trajpred.models import mamba_kernels
+from trajpred.models import cpu_kernels
 from trajpred.models.mamba import selective_scan, selective_scan_reference
 
-needs_compiler = pytest.mark.skipif(mamba_kernels.compiler() is None, reason="no C compiler here")
+needs_compiler = pytest.mark.skipif(cpu_kernels.compiler() is None, reason="no C compiler here")
 
 
 @pytest.fixture
 def fresh_kernel(monkeypatch, tmp_path):
     """An empty kernel cache and an unloaded kernel; the loaded one comes back afterwards."""
-    monkeypatch.setenv(mamba_kernels.ENV_CACHE, str(tmp_path / "kernels"))
-    mamba_kernels.kernel.cache_clear()
+    monkeypatch.setenv(cpu_kernels.ENV_CACHE, str(tmp_path / "kernels"))
+    cpu_kernels.kernel.cache_clear()
     yield tmp_path / "kernels"
-    mamba_kernels.kernel.cache_clear()
+    cpu_kernels.kernel.cache_clear()
 
 
 def _inputs(b, seed=0, dtype=torch.float64):
@@ -33,7 +33,7 @@ def _inputs(b, seed=0, dtype=torch.float64):
 
 @needs_compiler
 def test_rows_split_over_threads_give_the_same_values():
-    b = 5 * mamba_kernels.MIN_ROWS_PER_THREAD
+    b = 5 * cpu_kernels.MIN_ROWS_PER_THREAD
     args = [a.requires_grad_() for a in _inputs(b=b)]
     z = torch.randn_like(args[0]).requires_grad_()  # the fused gate, softplus and mask too
     mask = torch.rand(b, args[0].shape[2], generator=torch.Generator().manual_seed(1)) > 0.2
@@ -42,7 +42,7 @@ def test_rows_split_over_threads_give_the_same_values():
     try:
         for threads in (1, 3):
             torch.set_num_threads(threads)
-            assert len(mamba_kernels._ranges(args[0].shape[0])) == threads
+            assert len(cpu_kernels._ranges(args[0].shape[0])) == threads
             y = selective_scan(*args)
             results.append((y, *torch.autograd.grad((y * y).sum(), args)))
             y = selective_scan(*args, z=z, delta_softplus=True, delta_mask=mask)
@@ -55,33 +55,33 @@ def test_rows_split_over_threads_give_the_same_values():
 
 @needs_compiler
 def test_builds_once_into_the_cache(fresh_kernel):
-    assert mamba_kernels.kernel() is not None
+    assert cpu_kernels.kernel() is not None
     built = sorted(p.name for p in fresh_kernel.iterdir())
-    assert len(built) == 1 and built[0].startswith("mamba_cpu-") and built[0].endswith(".so")  # no temporaries left
+    assert len(built) == 1 and built[0].startswith("cpu_kernels-") and built[0].endswith(".so")  # no temporaries left
     mtime = (fresh_kernel / built[0]).stat().st_mtime_ns
-    mamba_kernels.kernel.cache_clear()
-    assert mamba_kernels.kernel() is not None
+    cpu_kernels.kernel.cache_clear()
+    assert cpu_kernels.kernel() is not None
     assert (fresh_kernel / built[0]).stat().st_mtime_ns == mtime  # loaded, not rebuilt
 
 
 def test_a_failed_build_warns_and_falls_back_to_torch(fresh_kernel, monkeypatch):
     monkeypatch.setenv("CC", "false")  # a "compiler" that fails
-    with pytest.warns(UserWarning, match="mamba_cpu.c with false failed.*torch ops"):
-        assert mamba_kernels.kernel() is None
+    with pytest.warns(UserWarning, match="cpu_kernels.c with false failed.*torch ops"):
+        assert cpu_kernels.kernel() is None
     assert not fresh_kernel.exists() or not any(fresh_kernel.iterdir())  # nothing half-written
     args = _inputs(b=2)
     torch.testing.assert_close(selective_scan(*args), selective_scan_reference(*args), rtol=1e-12, atol=1e-12)
 
 
 def test_switched_off_by_the_environment(fresh_kernel, monkeypatch):
-    monkeypatch.setenv(mamba_kernels.ENV_SWITCH, "0")
-    assert mamba_kernels.kernel() is None
-    assert not mamba_kernels.supports(torch.zeros(1))
+    monkeypatch.setenv(cpu_kernels.ENV_SWITCH, "0")
+    assert cpu_kernels.kernel() is None
+    assert not cpu_kernels.supports(torch.zeros(1))
 
 
 def test_only_cpu_float32_and_float64_of_one_dtype():
-    assert not mamba_kernels.supports(torch.zeros(1, dtype=torch.bfloat16))
-    assert not mamba_kernels.supports(torch.zeros(1), torch.zeros(1, dtype=torch.float64))
+    assert not cpu_kernels.supports(torch.zeros(1, dtype=torch.bfloat16))
+    assert not cpu_kernels.supports(torch.zeros(1), torch.zeros(1, dtype=torch.float64))
     args = _inputs(b=2, dtype=torch.float64)
     half = selective_scan(*(a.to(torch.bfloat16) for a in args))  # the torch ops take what the kernel cannot
     assert half.dtype == torch.bfloat16 and half.shape == args[0].shape
@@ -99,7 +99,7 @@ def test_an_empty_batch_and_a_forked_child():
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        args = _inputs(b=4 * mamba_kernels.MIN_ROWS_PER_THREAD)
+        args = _inputs(b=4 * cpu_kernels.MIN_ROWS_PER_THREAD)
         expected = selective_scan(*args)  # starts the thread pool in this process
         ctx = multiprocessing.get_context("fork")
         with ctx.Pool(1) as pool:  # the child must not wait on the parent's (absent) pool threads
