@@ -34,7 +34,7 @@ def test_dense_gatv2_equals_the_pyg_layer_forward_and_backward():
     assert blocks.n_max == 5 and blocks.valid.sum() == 9 and blocks.complete_edges() == 6 + 0 + 20
     dense_pos = blocks.to_dense(pos)
     edge = dense_pos.unsqueeze(1) - dense_pos.unsqueeze(2)  # [S, target i, source j]
-    out = blocks.to_nodes(gatv2_dense(conv, blocks.to_dense(x), edge, blocks))
+    out = blocks.to_nodes(gatv2_dense(conv, blocks.to_dense(x), edge, blocks.valid))
     torch.testing.assert_close(out, ref, atol=1e-12, rtol=1e-12)
     g = torch.randn_like(ref)
     grads_ref = torch.autograd.grad(ref, [x, *conv.parameters()], g)

@@ -94,3 +94,35 @@ def test_scenes_in_a_batch_do_not_interact(scene, encoder):
 def test_hidden_must_divide_heads():
     with pytest.raises(ConfigError):
         GraphEncoder(in_features=9, out_features=10, heads=4)
+
+
+@pytest.mark.parametrize("relative", [False, True])
+def test_dense_per_step_blocks_equal_the_edge_list(relative):
+    """Attention on [steps x samples, n, n] blocks (fused pair logits where the kernel builds) equals PyG's
+    edge list, values and gradients, with agents absent at some steps and samples of different sizes."""
+    from trajpred.data.synthetic import highway_batch
+    from trajpred.models.dense_gat import DenseBlocks
+
+    torch.manual_seed(0)
+    samples = highway_batch(samples=4, nodes=6, obs_len=7, pred_len=3, dt=0.2, seed=3).to_data_list()
+    samples[1] = _drop_node(_drop_node(samples[1], 5), 4)  # 4 agents beside samples of 6: padding
+    batch = Batch.from_data_list(samples)
+    for key in ("x", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    assert not batch.obs_mask.all()  # some agents enter late or leave
+    blocks = DenseBlocks.from_ptr(batch.ptr)
+    assert blocks.steps_pay_off(batch.obs_mask, batch.edge_index.shape[1])
+    enc = GraphEncoder(in_features=9, static_features=8, out_features=8, heads=2, relative=relative).double()
+    x = batch.x.clone().requires_grad_()
+    fields = {**_fields(batch), "x": x}
+    dense, edges = enc(**fields, blocks=blocks), enc(**fields, blocks=None)
+    torch.testing.assert_close(dense, edges, rtol=1e-12, atol=1e-12)
+    w = torch.randn_like(dense)
+    wrt = [x, *enc.parameters()]
+    for a, b in zip(torch.autograd.grad((dense * w).sum(), wrt), torch.autograd.grad((edges * w).sum(), wrt)):
+        torch.testing.assert_close(a, b, rtol=1e-11, atol=1e-11)
+    # one edge missing: the graphs are not complete, so the edge list runs (and gives its own value)
+    assert not blocks.steps_pay_off(batch.obs_mask, batch.edge_index.shape[1] - 1)
+    fewer = {**fields, "edge_index": batch.edge_index[:, 1:], "edge_time": batch.edge_time[1:],
+             "edge_attr": batch.edge_attr[1:]}
+    torch.testing.assert_close(enc(**fewer, blocks=blocks), enc(**fewer, blocks=None), rtol=0, atol=0)

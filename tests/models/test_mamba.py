@@ -191,3 +191,19 @@ def test_block_on_the_kernels_equals_the_torch_ops(monkeypatch):
         results.append((y, *torch.autograd.grad((y * y.detach().cos()).sum(), [x, *block.parameters()])))
     for a, b in zip(*results):
         torch.testing.assert_close(a, b, rtol=1e-11, atol=1e-11)
+
+
+def test_narrow_linear_equals_linear_values_and_gradients():
+    """Δ's projection with the wide-orientation backward: nn.Linear's function and gradients."""
+    from trajpred.models.mamba import _NarrowLinear
+
+    torch.manual_seed(0)
+    lin = torch.nn.Linear(2, 7).double()
+    x = torch.randn(3, 5, 2, dtype=torch.float64, requires_grad=True)
+    out = _NarrowLinear.apply(x, lin.weight, lin.bias)
+    torch.testing.assert_close(out, lin(x), rtol=1e-14, atol=1e-14)
+    w = torch.randn_like(out)
+    wrt = [x, lin.weight, lin.bias]
+    for a, b in zip(torch.autograd.grad((out * w).sum(), wrt), torch.autograd.grad((lin(x) * w).sum(), wrt)):
+        torch.testing.assert_close(a, b, rtol=1e-13, atol=1e-13)
+    assert torch.autograd.gradcheck(_NarrowLinear.apply, (x, lin.weight, lin.bias))

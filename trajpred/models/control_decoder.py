@@ -306,7 +306,8 @@ class GraphControlDecoder(_ControlDecoder):
         gate = self.mlp_u(self.control_features(u, context))
         if blocks is not None and self.dense_attention:
             terms = self._dense_edge_terms(blocks.to_dense(s))
-            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), None, blocks, edge_terms=terms))
+            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), None, blocks.valid,
+                                                  edge_terms=terms))
             return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * gate
         n = s.shape[0]
         loops = torch.arange(n, device=s.device).expand(2, n)

@@ -23,6 +23,12 @@ from torch_geometric.nn import GATv2Conv
 from trajpred.models import cpu_kernels
 
 
+#: The padded pairs per real pair up to which the graph encoder's per-step blocks beat the edge list: with
+#: the fused pair logits, a ZARA1 test batch with 3.2 padded pairs per real one took 9.8 ms forward +
+#: backward dense against 13.0 ms on the edge list (1 thread), a UNIV batch (1.9) 0.25 s against 2.2 s.
+STEP_PADDING = 4
+
+
 @dataclass(frozen=True)
 class DenseBlocks:
     """Where each node sits in the padded ``[samples, n_max]`` layout.
@@ -57,6 +63,15 @@ class DenseBlocks:
         """Whether ``n_edges`` are the complete graphs and padding at most doubles the pairs computed."""
         pairs = int(self.valid.sum()) + n_edges  # with self loops
         return n_edges == self.complete_edges() and self.valid.numel() * self.n_max <= 2 * pairs
+
+    def steps_pay_off(self, present: Tensor, n_edges: int) -> bool:
+        """:meth:`pays_off` for per-step graphs: whether ``n_edges`` are the complete graphs of the agents
+        ``present`` [A, T] at each step, and the ``[T, S, n_max, n_max]`` pairs are at most
+        :data:`STEP_PADDING` times the real ones."""
+        counts = self.to_dense(present.to(torch.long)).sum(1)  # [S, T] agents present per sample and step
+        pairs = int(counts.sum()) + n_edges  # with self loops
+        complete = int((counts * (counts - 1)).sum()) == n_edges
+        return complete and present.shape[1] * self.valid.numel() * self.n_max <= STEP_PADDING * pairs
 
     def to_dense(self, x: Tensor) -> Tensor:
         """[A, ...] -> [S, n_max, ...], zeros in the padding."""
@@ -118,19 +133,23 @@ def pair_logits(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: 
     return (F.leaky_relu(z, slope) * att).view(s, n, n, heads, k // heads).sum(-1)
 
 
-def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, blocks: DenseBlocks, *,
-                edge_terms: tuple[Tensor, Tensor, Tensor] | None = None) -> Tensor:
+def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, valid: Tensor, *,
+                edge_terms: tuple[Tensor | None, Tensor, Tensor] | None = None) -> Tensor:
     """``conv(x, complete graph with self loops, edge_attr)`` evaluated on dense blocks.
 
     Args:
         conv: a ``GATv2Conv`` with ``concat=True``, ``share_weights=False``.
         x: [S, n, F] node features (zeros in the padding).
         edge_attr: [S, n (target i), n (source j), D] edge features, self loops on the diagonal.
-        blocks: the layout (its ``valid`` masks the padding).
+        valid: [S, n] bool, the nodes that attend and are attended to (a block's
+            real nodes, e.g. :class:`DenseBlocks`' ``valid``, or those present at a
+            step); every pair of valid nodes is an edge, self loops included. A
+            node that is not valid gets ``res(x) + bias``: its output is for the
+            caller to mask.
         edge_terms: ``(q, w, e)`` for a caller whose ``conv.lin_edge(edge_attr)`` is
-            ``q_j - q_i + w_ij e`` (q [S, n, heads * out_channels], w [S, n, n], e
-            [heads * out_channels]; then ``edge_attr`` is None): the logits are then
-            :func:`pair_logits` of ``xr - q`` and ``xl + q``, the same function.
+            ``q_j - q_i + w_ij e`` (q [S, n, heads * out_channels] or None for 0, w
+            [S, n, n], e [heads * out_channels]; then ``edge_attr`` is None): the logits
+            are then :func:`pair_logits` of ``xr - q`` and ``xl + q``, the same function.
 
     Returns:
         [S, n, heads * out_channels], as the PyG layer gives for each real node.
@@ -143,12 +162,12 @@ def gatv2_dense(conv: GATv2Conv, x: Tensor, edge_attr: Tensor | None, blocks: De
         raise ValueError("gatv2_dense needs exactly one of edge_attr and edge_terms")
     if edge_terms is not None:
         q, w, e = edge_terms
-        logits = pair_logits(xr - q, xl + q, w, e, conv.att.reshape(-1), blocks.valid, heads=h,
-                             slope=conv.negative_slope)
+        a, b = (xr, xl) if q is None else (xr - q, xl + q)
+        logits = pair_logits(a, b, w, e, conv.att.reshape(-1), valid, heads=h, slope=conv.negative_slope)
     else:
         z = (xr.view(s, n, 1, h, c) + xl.view(s, 1, n, h, c) + conv.lin_edge(edge_attr).view(s, n, n, h, c))
         logits = (F.leaky_relu(z, conv.negative_slope) * conv.att.view(1, 1, 1, h, c)).sum(-1)  # [S, i, j, H]
-    pair = blocks.valid.unsqueeze(2) & blocks.valid.unsqueeze(1)
+    pair = valid.unsqueeze(2) & valid.unsqueeze(1)
     logits = logits.masked_fill(~pair.unsqueeze(-1), float("-inf"))
     alpha = torch.softmax(logits, dim=2).nan_to_num(0.0)  # a padding row has no pair: all -inf
     alpha = F.dropout(alpha, p=conv.dropout, training=conv.training)

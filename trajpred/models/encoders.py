@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from torch import Tensor, nn
 
+from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.graph_encoder import GraphEncoder
 from trajpred.models.mamba import MambaStack
 
@@ -32,6 +33,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
         dropout: float,
         relative: bool,
         zero_head: bool,
+        dense_attention: bool,
     ) -> None:
         super().__init__()
         self.graph = GraphEncoder(
@@ -43,6 +45,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
             edge_bandwidth=edge_bandwidth,
             relative=relative,
             dropout=dropout,
+            dense_attention=dense_attention,
         )
         self.head = nn.Linear(hidden, out_features)
         if zero_head:
@@ -65,9 +68,11 @@ class _GraphMambaEncoder(nn.Module, ABC):
         edge_index: Tensor,
         edge_time: Tensor,
         edge_attr: Tensor,
+        blocks: DenseBlocks | None = None,
     ) -> Tensor:
         h = self.graph(
-            x=x, obs_mask=obs_mask, static=static, edge_index=edge_index, edge_time=edge_time, edge_attr=edge_attr
+            x=x, obs_mask=obs_mask, static=static, edge_index=edge_index, edge_time=edge_time, edge_attr=edge_attr,
+            blocks=blocks,
         )
         out = self.sequence(h, obs_mask)
         # The last observed step is present for every agent (sample contract).
@@ -89,6 +94,9 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         feature_scale: per-feature input divisors (see ``graph_encoder``).
         edge_bandwidth: initial distance bandwidth of the edge weight (m).
         dropout: attention dropout of the graph encoder.
+        dense_attention: the graph encoder attends on dense per-step blocks where
+            the caller passes them and the graphs are complete (the same function;
+            see :class:`~trajpred.models.graph_encoder.GraphEncoder`).
         relative: translation-invariant graph-encoder inputs (see
             :class:`~trajpred.models.graph_encoder.GraphEncoder`).
         zero_head: initialise the output head to zero, so ``u_0 = 0`` and the
@@ -97,7 +105,8 @@ class SingleMambaEncoder(_GraphMambaEncoder):
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
-        edge_index: [2, E]; edge_time: [E]; edge_attr: [E, 1].
+        edge_index: [2, E]; edge_time: [E]; edge_attr: [E, 1]; blocks: the
+        samples' :class:`~trajpred.models.dense_gat.DenseBlocks` or None.
         returns: u_0 [A, out_features].
     """
 
@@ -119,6 +128,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         relative: bool = False,
         zero_head: bool = False,
         dropout: float = 0.0,
+        dense_attention: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -131,6 +141,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             relative=relative,
             zero_head=zero_head,
             dropout=dropout,
+            dense_attention=dense_attention,
         )
         self.mamba = MambaStack(
             d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
@@ -157,7 +168,8 @@ class MixedMambaEncoder(_GraphMambaEncoder):
 
     Args:
         in_features, out_features, hidden, static_features, heads, d_state,
-        d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout: as in
+        d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout, relative,
+        zero_head, dense_attention: as in
         :class:`SingleMambaEncoder`.
         n_layers: Mamba blocks in *each* of the three stacks.
 
@@ -183,6 +195,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         relative: bool = False,
         zero_head: bool = False,
         dropout: float = 0.0,
+        dense_attention: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -195,6 +208,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
             relative=relative,
             zero_head=zero_head,
             dropout=dropout,
+            dense_attention=dense_attention,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
         self.forward_branch = MambaStack(**kw)

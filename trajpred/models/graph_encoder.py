@@ -32,6 +32,7 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv
 
 from trajpred.errors import ConfigError
+from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus
 
 #: Default divisors for the 9 node features x, y, vx, vy, ax, ay, heading,
@@ -161,11 +162,17 @@ class GraphEncoder(nn.Module):
             that step, ``(p_src - p_dst) / position scale``, so attention still
             knows where a neighbour is. ``False``: positions in the sample
             frame, edges carry the distance weight only (the paper's eq. 9-10).
+        dense_attention: where the caller passes the samples' dense layout and each
+            step's graph joins every pair of present agents (the sample contract's
+            presence edges), attend on ``[steps x samples, n, n]`` blocks
+            (:func:`~trajpred.models.dense_gat.gatv2_dense`, the same function; the
+            edge embedding as its rank-one terms, so the fused pair-logits kernel runs);
+            ``False``: always the PyG edge list.
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T] bool; static: [A, S];
         edge_index: [2, E] (agent ids, batch-global); edge_time: [E];
-        edge_attr: [E, 1] distance (m).
+        edge_attr: [E, 1] distance (m); blocks: the samples' layout or None.
         returns: [A, T, out_features].
     """
 
@@ -181,9 +188,11 @@ class GraphEncoder(nn.Module):
         edge_bandwidth: float = 20.0,
         dropout: float = 0.0,
         relative: bool = False,
+        dense_attention: bool = True,
     ) -> None:
         super().__init__()
         self.relative = bool(relative)
+        self.dense_attention = bool(dense_attention)
         if out_features % heads:
             raise ConfigError(f"encoder: hidden={out_features} must be divisible by heads={heads}")
         self.scaler = NodeFeatureScaler(
@@ -212,17 +221,49 @@ class GraphEncoder(nn.Module):
         return F.softplus(self.raw_bandwidth)
 
     def forward(
-        self, *, x: Tensor, obs_mask: Tensor, static: Tensor, edge_index: Tensor, edge_time: Tensor, edge_attr: Tensor
+        self, *, x: Tensor, obs_mask: Tensor, static: Tensor, edge_index: Tensor, edge_time: Tensor, edge_attr: Tensor,
+        blocks: DenseBlocks | None = None,
     ) -> Tensor:
         n_agents, n_steps = obs_mask.shape
         feats = self.scaler(relative_history(x, obs_mask) if self.relative else x, obs_mask, static)  # [A, T, F]
-        flat = feats.transpose(0, 1).reshape(n_steps * n_agents, -1)  # node id t * A + n
-        ei = edge_index + edge_time.unsqueeze(0) * n_agents
-        w = torch.exp(-((edge_attr.reshape(-1, 1) / self.bandwidth) ** 2)).to(flat.dtype)
-        if self.relative:
-            src, dst = edge_index
-            offset = (x[src, edge_time, :2] - x[dst, edge_time, :2]) / self.scaler.scale[:2]
-            w = torch.cat([w, offset.to(flat.dtype)], dim=-1)
-        h = self.conv(flat, ei, w)  # [T * A, out]
-        h = F.silu(h).reshape(n_steps, n_agents, -1).transpose(0, 1)
+        if blocks is not None and self.dense_attention and blocks.steps_pay_off(obs_mask, edge_index.shape[1]):
+            h = self._dense(x, obs_mask, feats, edge_index, edge_time, edge_attr, blocks)
+        else:
+            flat = feats.transpose(0, 1).reshape(n_steps * n_agents, -1)  # node id t * A + n
+            ei = edge_index + edge_time.unsqueeze(0) * n_agents
+            w = self._distance_weight(edge_attr.reshape(-1, 1)).to(flat.dtype)
+            if self.relative:
+                src, dst = edge_index
+                offset = (x[src, edge_time, :2] - x[dst, edge_time, :2]) / self.scaler.scale[:2]
+                w = torch.cat([w, offset.to(flat.dtype)], dim=-1)
+            h = self.conv(flat, ei, w).reshape(n_steps, n_agents, -1).transpose(0, 1)  # [A, T, out]
+        h = F.silu(h)
         return h * obs_mask.unsqueeze(-1).to(h.dtype)
+
+    def _distance_weight(self, d: Tensor) -> Tensor:
+        return torch.exp(-((d / self.bandwidth) ** 2))
+
+    def _dense(self, x: Tensor, obs_mask: Tensor, feats: Tensor, edge_index: Tensor, edge_time: Tensor,
+               edge_attr: Tensor, blocks: DenseBlocks) -> Tensor:
+        """The attention of every step on ``[T x S, n, n]`` blocks (block ``t * S + s``): [A, T, out] before the SiLU.
+
+        The distances are the edges' own (scattered, not recomputed); the self loops' are 0, as
+        ``fill_value`` gives them. The offsets' edge term is a difference of per-node projections.
+        """
+        n_steps, n_samples, n = obs_mask.shape[1], blocks.valid.shape[0], blocks.n_max
+
+        def per_step(t: Tensor) -> Tensor:  # [A, T, ...] -> [T * S, n, ...]
+            d = blocks.to_dense(t)  # [S, n, T, ...]
+            return d.movedim(2, 0).reshape(n_steps * n_samples, n, *t.shape[2:])
+
+        src, dst = edge_index
+        dist = feats.new_zeros(n_steps * n_samples, n, n)
+        dist[edge_time * n_samples + blocks.graph[dst], blocks.slot[dst], blocks.slot[src]] = (
+            edge_attr.reshape(-1).to(feats.dtype))
+        W = self.conv.lin_edge.weight  # [H C, edge_dim]; no bias
+        q = None
+        if self.relative:  # lin_edge of (p_j - p_i) / scale = q_j - q_i
+            q = per_step((x[..., :2] / self.scaler.scale[:2]).to(feats.dtype)) @ W[:, 1:3].T
+        out = gatv2_dense(self.conv, per_step(feats), None, per_step(obs_mask),
+                          edge_terms=(q, self._distance_weight(dist), W[:, 0]))  # [T * S, n, out]
+        return blocks.to_nodes(out.view(n_steps, n_samples, n, -1).movedim(0, 2))  # [A, T, out]

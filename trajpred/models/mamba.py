@@ -185,6 +185,29 @@ class _SelectiveScanKernel(torch.autograd.Function):
         return gu, gdelta, gA, gB, gC, gD, gz, None, None
 
 
+class _NarrowLinear(torch.autograd.Function):
+    """``x W^T + b`` for a narrow input (Δ's rank, 2 here) with the backward's matmuls in the wide orientation.
+
+    Autograd's linear computes the weight gradient as ``g^T x``, a [d, b L] x [b L, r] product that runs
+    about 10x slower on the CPU than its transpose ``(x^T g)^T`` (4.9 against 0.5 ms at 14080 x 128 x 2);
+    likewise the input gradient. Same function, same values up to float summation order.
+    """
+
+    @staticmethod
+    def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+        ctx.save_for_backward(x, weight)
+        x2 = x.reshape(-1, x.shape[-1])
+        return torch.addmm(bias, x2, weight.t()).view(*x.shape[:-1], weight.shape[0])
+
+    @staticmethod
+    def backward(ctx, g: Tensor):  # type: ignore[override]
+        x, weight = ctx.saved_tensors
+        g2 = g.reshape(-1, g.shape[-1])
+        x2 = x.reshape(-1, x.shape[-1])
+        gx = (weight.t() @ g2.t()).t().reshape(x.shape)
+        return gx, (x2.t() @ g2).t(), g2.sum(0)
+
+
 class _CausalConvSiluKernel(torch.autograd.Function):
     """``silu(causal depthwise conv)`` through the fused C kernel, channel-last; saves only its inputs."""
 
@@ -339,6 +362,12 @@ class MambaBlock(nn.Module):
             out = out + xp[:, j : j + length] * w[:, j]
         return out
 
+    def _dt_proj(self, dt: Tensor) -> Tensor:
+        """``dt_proj(dt)`` [b, L, d_inner] from the rank-``dt_rank`` input; on the CPU with a faster backward."""
+        if dt.is_cuda:
+            return self.dt_proj(dt)
+        return _NarrowLinear.apply(dt, self.dt_proj.weight, self.dt_proj.bias)
+
     def _conv_silu(self, x: Tensor) -> Tensor:
         """``silu(_causal_conv(x))``, fused on the CPU where the kernel builds. Shapes: [b, L, d_inner]."""
         w, bias = self.conv1d.weight[:, 0, :], self.conv1d.bias  # [d_inner, K], [d_inner]
@@ -357,7 +386,7 @@ class MambaBlock(nn.Module):
         # Δ = softplus(dt_proj(dt)), 0 at masked steps (the state is carried through them untouched), and
         # the silu(z) gate: inside the scan (fused on the CPU, as mamba_ssm's delta_softplus and z on CUDA)
         y = selective_scan(
-            xc.transpose(1, 2), self.dt_proj(dt).transpose(1, 2), self.A, b_sel.transpose(1, 2),
+            xc.transpose(1, 2), self._dt_proj(dt).transpose(1, 2), self.A, b_sel.transpose(1, 2),
             c_sel.transpose(1, 2), self.D, z=z.transpose(1, 2), delta_softplus=True, delta_mask=mask,
         )  # [b, d_inner, L]
         out = self.out_proj(y.transpose(1, 2))

@@ -126,6 +126,8 @@ class ProposedModel(TrajectoryModel):
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
         x, obs_mask = batch.x, batch.obs_mask
         check_current_state(obs_mask)
+        ptr = getattr(batch, "ptr", None)
+        layout = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
         inferred = self.encoder(
             x=x,
             obs_mask=obs_mask,
@@ -133,13 +135,12 @@ class ProposedModel(TrajectoryModel):
             edge_index=batch.edge_index,
             edge_time=batch.edge_time,
             edge_attr=batch.edge_attr,
+            blocks=layout,  # the encoder checks its per-step graphs are complete
         )
         u, context = inferred[:, : self.control_dim], inferred[:, self.control_dim :]
         context = context if self.context_dim else None
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
-        ptr = getattr(batch, "ptr", None)
-        blocks = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
-        blocks = blocks if blocks.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
+        blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
         s_ref = x[:, -1, :4]
         offset = self._frame_offset(s_ref)
         s = s_ref - offset(0)
