@@ -112,3 +112,19 @@ def test_an_empty_batch_and_a_forked_child():
 def _scan_in_child(args):
     torch.set_num_threads(2)
     return selective_scan(*args)
+
+
+def test_torch_compile_traces_the_torch_ops_without_graph_breaks():
+    """Under torch.compile the kernels step aside (a ctypes call would break the graph): one graph, same values."""
+    from trajpred.models.dense_gat import pair_logits
+
+    args = _inputs(b=2)
+    compiled = torch.compile(selective_scan, backend="eager", fullgraph=True)
+    torch.testing.assert_close(compiled(*args), selective_scan_reference(*args), rtol=1e-12, atol=1e-12)
+    g = torch.Generator().manual_seed(2)
+    a, b = torch.randn(2, 3, 4, generator=g), torch.randn(2, 3, 4, generator=g)
+    w, e, att = torch.rand(2, 3, 3, generator=g), torch.randn(4, generator=g), torch.randn(4, generator=g)
+    valid = torch.ones(2, 3, dtype=torch.bool)
+    eager = pair_logits(a, b, w, e, att, valid, heads=2, slope=0.2)
+    traced = torch.compile(pair_logits, backend="eager", fullgraph=True)(a, b, w, e, att, valid, heads=2, slope=0.2)
+    torch.testing.assert_close(traced, eager, rtol=1e-6, atol=1e-6)

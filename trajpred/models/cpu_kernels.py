@@ -120,9 +120,10 @@ def kernel() -> ctypes.CDLL | None:
 
 
 def supports(*tensors: Tensor) -> bool:
-    """Whether the kernel can take these tensors: CPU, float32 or float64, one dtype, and it loads."""
+    """Whether the kernel can take these tensors: CPU, float32 or float64, one dtype, and it loads; never
+    while ``torch.compile`` traces (a ctypes call would break its graph, and inductor fuses the torch ops)."""
     first = tensors[0]
-    return (first.device.type == "cpu" and first.dtype in _SUFFIX
+    return (not torch.compiler.is_compiling() and first.device.type == "cpu" and first.dtype in _SUFFIX
             and all(t.device == first.device and t.dtype == first.dtype for t in tensors)
             and kernel() is not None)
 
