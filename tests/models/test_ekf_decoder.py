@@ -3,7 +3,8 @@ import torch
 
 from trajpred.models.control_decoder import GraphControlDecoder, NoGraphControlDecoder
 from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
-from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
+from trajpred.models import cpu_kernels
+from trajpred.models.ekf import covariance_rollout, ekf_predict, initial_covariance, position_covariance
 
 
 def test_ekf_uses_f_p_ft():
@@ -76,3 +77,39 @@ def test_graph_decoder_uses_only_given_edges():
     assert (dec(s3, u, s_ref=s, edge_index=edges)[0] - out[0]).abs().amax() > 1e-8
     nog = NoGraphControlDecoder(control_dim=4, hidden=8).double()
     torch.testing.assert_close(nog(s3, u, s_ref=s, edge_index=edges)[0], nog(s, u, s_ref=s, edge_index=edges)[0])
+
+
+@pytest.mark.parametrize("kernels", [True, False])
+def test_covariance_rollout_equals_the_step_loop(kernels, monkeypatch):
+    """All steps at once (the fused kernel on the CPU, its adjoint backward) equal ekf_predict step by step from
+    P_0 = p0 I: values and gradients, per-agent and shared (expanded) Jacobians, float64."""
+    if kernels and cpu_kernels.kernel() is None:
+        pytest.skip("the CPU kernels do not build here")
+    if not kernels:
+        monkeypatch.setattr(cpu_kernels, "supports", lambda *tensors: False)
+    g = torch.Generator().manual_seed(0)
+    A, T = 5, 6
+    F = (torch.eye(4, dtype=torch.float64) + 0.3 * torch.randn(A, T, 4, 4, generator=g, dtype=torch.float64))
+    L = torch.randn(A, T, 4, 4, generator=g, dtype=torch.float64).tril()
+    Q = L @ L.mT + 1e-3 * torch.eye(4, dtype=torch.float64)
+    F.requires_grad_(), Q.requires_grad_()
+    P = covariance_rollout(F, Q, p0=1e-5)
+    ref, step = [], initial_covariance(A, p0=1e-5, dtype=torch.float64)
+    for k in range(T):
+        step = ekf_predict(step, F[:, k], Q[:, k])
+        ref.append(step)
+    ref = torch.stack(ref, dim=1)
+    torch.testing.assert_close(P, ref, rtol=1e-12, atol=1e-12)
+    w = torch.randn(A, T, 4, 4, generator=g, dtype=torch.float64)
+    for a, b in zip(torch.autograd.grad((P * w).sum(), [F, Q]), torch.autograd.grad((ref * w).sum(), [F, Q])):
+        torch.testing.assert_close(a, b, rtol=1e-11, atol=1e-11)
+    assert torch.autograd.gradcheck(lambda f, q: covariance_rollout(f, q, p0=1e-2), (F[:2, :3], Q[:2, :3]))
+    # one Jacobian shared by all agents and steps (the linear SSM's, an expanded view): its gradient sums
+    F0 = F[0, 0].detach().clone().requires_grad_()
+    shared = covariance_rollout(F0.expand(A, T, 4, 4), Q, p0=1e-5)
+    loop, step = [], initial_covariance(A, p0=1e-5, dtype=torch.float64)
+    for k in range(T):
+        step = ekf_predict(step, F0.expand(A, 4, 4), Q[:, k])
+        loop.append(step)
+    torch.testing.assert_close(torch.autograd.grad((shared * w).sum(), F0)[0],
+                               torch.autograd.grad((torch.stack(loop, 1) * w).sum(), F0)[0], rtol=1e-11, atol=1e-11)

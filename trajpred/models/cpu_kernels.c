@@ -27,6 +27,10 @@
  *    on the valid pairs (both nodes real; 0 elsewhere): one pass over the pairs instead of five
  *    [S, n, n, H, C] torch ops; the backward recomputes the pre-activation.
  *
+ * 4. the EKF's covariance recursion over the horizon, P_{k+1} = sym(F_k P_k F_k^T + Q_k), sym(X) =
+ *    (X + X^T) / 2, from P_0 = p0 I: one call for all steps instead of five small batched ops per
+ *    step; the backward runs the adjoint recursion on the saved outputs.
+ *
  * Built and loaded by trajpred/models/cpu_kernels.py (ctypes; no Python API here).
  */
 #include <math.h>
@@ -329,6 +333,79 @@
         return 0;                                                                                    \
     }
 
+/* Covariance recursion (4. above). F, Q, P [A, T, n, n] row-major; p0 a pointer (one calling convention);
+ * rows are agents. The backward: G = dLoss/dP [A, T, n, n]; gF, gQ [A, T, n, n]. With H = sym(Lambda_{k+1})
+ * (the adjoint of P_{k+1}, symmetrised as the forward's sym is): gQ_k = H, gF_k = 2 H F_k P_k,
+ * Lambda_k = G_k + F_k^T H F_k. */
+#define DEFINE_COV(T, SUFFIX)                                                                           \
+    static inline void mm_##SUFFIX(long n, const T *X, const T *Y, int ty, T *out) { /* X Y or X Y^T */ \
+        for (long r = 0; r < n; ++r)                                                                 \
+            for (long c = 0; c < n; ++c) {                                                           \
+                T acc = 0;                                                                           \
+                for (long m = 0; m < n; ++m) acc += X[r * n + m] * (ty ? Y[c * n + m] : Y[m * n + c]); \
+                out[r * n + c] = acc;                                                                \
+            }                                                                                        \
+    }                                                                                                \
+                                                                                                     \
+    int covariance_forward_##SUFFIX(long a_begin, long a_end, long Tn, long n, long unused,          \
+                                    const T *F, const T *Q, const T *p0_p, T *P) {                   \
+        (void)unused;                                                                                \
+        const long nn = n * n;                                                                       \
+        T *w = (T *)malloc(sizeof(T) * (size_t)(3 * nn)); /* P_k, F P_k, F P_k F^T */                 \
+        if (!w) return 1;                                                                            \
+        T *Pk = w, *FP = w + nn, *X = w + 2 * nn;                                                    \
+        for (long a = a_begin; a < a_end; ++a) {                                                     \
+            for (long e = 0; e < nn; ++e) Pk[e] = (e / n == e % n) ? *p0_p : (T)0;                   \
+            for (long k = 0; k < Tn; ++k) {                                                          \
+                const long o = (a * Tn + k) * nn;                                                    \
+                mm_##SUFFIX(n, F + o, Pk, 0, FP);                                                    \
+                mm_##SUFFIX(n, FP, F + o, 1, X);                                                     \
+                for (long r = 0; r < n; ++r)                                                         \
+                    for (long c = 0; c < n; ++c)                                                     \
+                        P[o + r * n + c] = (T)0.5 * (X[r * n + c] + X[c * n + r]) +                  \
+                                           (T)0.5 * (Q[o + r * n + c] + Q[o + c * n + r]);           \
+                memcpy(Pk, P + o, sizeof(T) * (size_t)nn);                                           \
+            }                                                                                        \
+        }                                                                                            \
+        free(w);                                                                                     \
+        return 0;                                                                                    \
+    }                                                                                                \
+                                                                                                     \
+    int covariance_backward_##SUFFIX(long a_begin, long a_end, long Tn, long n, long unused,         \
+                                     const T *F, const T *P, const T *p0_p, const T *G, T *gF,       \
+                                     T *gQ) {                                                        \
+        (void)unused;                                                                                \
+        const long nn = n * n;                                                                       \
+        T *w = (T *)malloc(sizeof(T) * (size_t)(5 * nn));                                            \
+        if (!w) return 1;                                                                            \
+        T *lam = w, *H = w + nn, *HF = w + 2 * nn, *P0 = w + 3 * nn, *tmp = w + 4 * nn;              \
+        for (long e = 0; e < nn; ++e) P0[e] = (e / n == e % n) ? *p0_p : (T)0;                       \
+        for (long a = a_begin; a < a_end; ++a) {                                                     \
+            memset(lam, 0, sizeof(T) * (size_t)nn);                                                  \
+            for (long k = Tn - 1; k >= 0; --k) {                                                     \
+                const long o = (a * Tn + k) * nn;                                                    \
+                const T *Fk = F + o, *Pk = k ? P + o - nn : P0; /* P_k: the output of step k - 1 */    \
+                for (long e = 0; e < nn; ++e) lam[e] += G[o + e];                                    \
+                for (long r = 0; r < n; ++r)                                                         \
+                    for (long c = 0; c < n; ++c) H[r * n + c] = (T)0.5 * (lam[r * n + c] + lam[c * n + r]); \
+                for (long r = 0; r < n; ++r) /* sym() of Q too: gQ = sym(H) = H */                   \
+                    for (long c = 0; c < n; ++c) gQ[o + r * n + c] = H[r * n + c];                   \
+                mm_##SUFFIX(n, H, Fk, 0, HF);                                                        \
+                mm_##SUFFIX(n, HF, Pk, 0, tmp); /* H F P (P symmetric) */                            \
+                for (long e = 0; e < nn; ++e) gF[o + e] = (T)2 * tmp[e];                             \
+                /* lam_k = F^T H F, the gradient reaching P_k */                                     \
+                for (long r = 0; r < n; ++r)                                                         \
+                    for (long c = 0; c < n; ++c) {                                                   \
+                        T acc = 0;                                                                   \
+                        for (long m = 0; m < n; ++m) acc += Fk[m * n + r] * HF[m * n + c];           \
+                        lam[r * n + c] = acc;                                                        \
+                    }                                                                                \
+            }                                                                                        \
+        }                                                                                            \
+        free(w);                                                                                     \
+        return 0;                                                                                    \
+    }
+
 DEFINE_SOFTPLUS(float, expf, log1pf, f32)
 DEFINE_SOFTPLUS(double, exp, log1p, f64)
 DEFINE_SCAN(float, expf, log1pf, f32)
@@ -337,3 +414,5 @@ DEFINE_CONV(float, expf, f32)
 DEFINE_CONV(double, exp, f64)
 DEFINE_PAIR(float, f32)
 DEFINE_PAIR(double, f64)
+DEFINE_COV(float, f32)
+DEFINE_COV(double, f64)

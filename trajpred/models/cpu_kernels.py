@@ -55,7 +55,8 @@ MIN_ROWS_PER_THREAD = 16
 _SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
 #: The kernels of cpu_kernels.c: how many integer arguments each takes (row range, sizes, flags), then arrays.
 _SIGNATURES = {"scan_forward": (6, 9), "scan_backward": (6, 16), "conv_silu_forward": (5, 4),
-               "conv_silu_backward": (5, 7), "pair_logits_forward": (5, 8), "pair_logits_backward": (5, 13)}
+               "conv_silu_backward": (5, 7), "pair_logits_forward": (5, 8), "pair_logits_backward": (5, 13),
+               "covariance_forward": (5, 4), "covariance_backward": (5, 6)}
 
 
 def _cpu_flags() -> str:
@@ -242,3 +243,25 @@ def pair_logits_backward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor
               _p(gb), _p(gw))
     _run(fn, ranges, lambda i: (*common, _p(ge[i]), _p(gatt[i])))
     return ga, gb, gw, ge.sum(0), gatt.sum(0)
+
+
+def covariance_forward(F: Tensor, Q: Tensor, p0: float) -> Tensor:
+    """``P`` [A, T, n, n]: ``P_{k+1} = sym(F_k P_k F_k^T + Q_k)`` from ``p0 I``. Shapes (contiguous): F, Q [A, T, n, n]."""
+    agents, steps, n, _ = F.shape
+    P = torch.empty_like(F)
+    p0_t = torch.tensor([p0], dtype=F.dtype)
+    fn = getattr(kernel(), f"covariance_forward_{_SUFFIX[F.dtype]}")
+    common = (steps, n, 0, _p(F), _p(Q), _p(p0_t), _p(P))
+    _run(fn, _ranges(agents), lambda i: common)
+    return P
+
+
+def covariance_backward(F: Tensor, P: Tensor, p0: float, G: Tensor) -> tuple[Tensor, Tensor]:
+    """Gradients ``(gF, gQ)`` of :func:`covariance_forward` (its output ``P``) for ``G = dLoss/dP``."""
+    agents, steps, n, _ = F.shape
+    gF, gQ = torch.empty_like(F), torch.empty_like(F)
+    p0_t = torch.tensor([p0], dtype=F.dtype)
+    fn = getattr(kernel(), f"covariance_backward_{_SUFFIX[F.dtype]}")
+    common = (steps, n, 0, _p(F), _p(P), _p(p0_t), _p(G), _p(gF), _p(gQ))
+    _run(fn, _ranges(agents), lambda i: common)
+    return gF, gQ

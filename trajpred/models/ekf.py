@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from trajpred.models import cpu_kernels
+
 
 def initial_covariance(
     num: int, *, p0: float = 1e-5, state_dim: int = 4, dtype: torch.dtype | None = None, device: torch.device | None = None
@@ -39,3 +41,41 @@ def ekf_predict(P: Tensor, F: Tensor, Q: Tensor) -> Tensor:
 def position_covariance(P: Tensor) -> Tensor:
     """Position block ``P[..., :2, :2]`` of a state covariance over ``(px, py, vx, vy)``."""
     return P[..., :2, :2]
+
+
+class _CovarianceKernel(torch.autograd.Function):
+    """:func:`covariance_rollout` through the fused C kernel; saves ``F`` and its output for the adjoint."""
+
+    @staticmethod
+    def forward(ctx, F: Tensor, Q: Tensor, p0: float) -> Tensor:
+        P = cpu_kernels.covariance_forward(F, Q, p0)
+        ctx.save_for_backward(F, P)
+        ctx.p0 = p0
+        return P
+
+    @staticmethod
+    def backward(ctx, G: Tensor):  # type: ignore[override]
+        F, P = ctx.saved_tensors
+        gF, gQ = cpu_kernels.covariance_backward(F, P, ctx.p0, G.contiguous())
+        return gF, gQ, None
+
+
+def covariance_rollout(F: Tensor, Q: Tensor, *, p0: float) -> Tensor:
+    r"""The EKF time updates of a whole horizon: ``P_{k+1} =`` :func:`ekf_predict` ``(P_k, F_k, Q_k)`` from
+    ``P_0 = p0 I``, for ``k = 0 .. T-1``.
+
+    On the CPU one fused kernel (:mod:`~trajpred.models.cpu_kernels`) for all steps, its backward the
+    adjoint recursion (``H = sym(Λ_{k+1})``, ``∂Q_k = H``, ``∂F_k = 2 H F_k P_k``,
+    ``Λ_k = ∂P_k + F_k^T H F_k``); else the step loop.
+
+    Shapes:
+        F, Q: [A, T, n, n]. returns: P_1 .. P_T [A, T, n, n].
+    """
+    if cpu_kernels.supports(F, Q):
+        return _CovarianceKernel.apply(F.contiguous(), Q.contiguous(), float(p0))
+    P = initial_covariance(F.shape[0], p0=p0, state_dim=F.shape[-1], dtype=F.dtype, device=F.device)
+    covs = []
+    for F_k, Q_k in zip(F.unbind(1), Q.unbind(1)):  # unbind: one gradient buffer, not one per step
+        P = ekf_predict(P, F_k, Q_k)
+        covs.append(P)
+    return torch.stack(covs, dim=1)

@@ -15,7 +15,7 @@ from torch import Tensor, nn
 from trajpred.contract import STATE_DIM, TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.dense_gat import DenseBlocks
-from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
+from trajpred.models.ekf import covariance_rollout, position_covariance
 from trajpred.contract import Prediction
 
 
@@ -159,13 +159,8 @@ class ProposedModel(TrajectoryModel):
         # noise of all steps in one batch.
         u_all = torch.stack(controls, dim=1)  # [A, T, d_u]
         Q_all = self.decoder.process_noise(u_all.flatten(0, 1)).view(*u_all.shape[:2], STATE_DIM, STATE_DIM)
-        P = initial_covariance(x.shape[0], p0=self.p0, dtype=x.dtype, device=x.device)
-        covs = []
-        for F, Q in zip(jacobians, Q_all.unbind(1)):  # unbind: one gradient buffer, not one per step
-            P = ekf_predict(P, F, Q)
-            covs.append(P)
+        P_all = covariance_rollout(torch.stack(jacobians, dim=1), Q_all, p0=self.p0)
         state = torch.stack(states, dim=1)
-        P_all = torch.stack(covs, dim=1)
         return Prediction(
             mean=state[..., :2],
             cov=position_covariance(P_all),

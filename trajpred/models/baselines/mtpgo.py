@@ -12,7 +12,7 @@ from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.mtpgo_cells import GRUGNNCell, SecondOrderNeuralODE
-from trajpred.models.ekf import ekf_predict, initial_covariance, position_covariance
+from trajpred.models.ekf import covariance_rollout, position_covariance
 from trajpred.models.graph_encoder import NodeFeatureScaler
 from trajpred.contract import Prediction
 
@@ -214,10 +214,9 @@ class MTPGO(TrajectoryModel):
         # Roll-out in displacement from the last observed position, modes folded into the batch: [A * K, 4].
         p_last = x[:, -1, :2]
         s = torch.cat([torch.zeros_like(p_last), x[:, -1, 2:4]], dim=-1).repeat_interleave(k, dim=0)
-        P = initial_covariance(n_agents * k, p0=self.p0, dtype=x.dtype, device=x.device)
         h = enc[:, -1]
         scale = s.new_tensor([self.pos_scale, self.pos_scale, self.vel_scale, self.vel_scale])
-        states, covs, inputs = [], [], []
+        states, jacobians, noises, inputs = [], [], [], []
         for _ in range(self.pred_len):
             feed = (s.detach() / scale).reshape(n_agents, 4 * k)
             emb = self.dropout(self.embedding(feed))
@@ -231,14 +230,16 @@ class MTPGO(TrajectoryModel):
             Q = self.process_noise(o).reshape(n_agents * k, 4, 4)
             u = self.motion.clamp_input(self.controller(o[3])).reshape(n_agents * k, 2)
             s_next, F_k = self.motion.step_and_jacobian(s, u, self.dt)
-            P = ekf_predict(P, F_k, Q)
             states.append(s_next)
-            covs.append(P)
+            jacobians.append(F_k)
+            noises.append(Q)
             inputs.append(u)
             s = s_next
         state = torch.stack(states, dim=1).reshape(n_agents, k, self.pred_len, 4)
         state = torch.cat([state[..., :2] + p_last[:, None, None], state[..., 2:]], dim=-1)
-        P_all = torch.stack(covs, dim=1).reshape(n_agents, k, self.pred_len, 4, 4)
+        # the covariance never feeds back into the mean: its recursion runs after the mean's, all steps at once
+        P_all = covariance_rollout(torch.stack(jacobians, dim=1), torch.stack(noises, dim=1), p0=self.p0)
+        P_all = P_all.reshape(n_agents, k, self.pred_len, 4, 4)
         pred = Prediction.from_modes(state[..., :2], torch.softmax(logits, dim=-1), position_covariance(P_all))
         pred.extras = {"u": torch.stack(inputs, dim=1).reshape(n_agents, k, self.pred_len, 2), "state": state}
         return pred

@@ -21,7 +21,7 @@ from trajpred.models.baselines.trajectron_parts import (
     single_integrator_step,
     unicycle_step,
 )
-from trajpred.models.ekf import ekf_predict, initial_covariance
+from trajpred.models.ekf import covariance_rollout
 from trajpred.models.graph_encoder import NodeFeatureScaler
 from trajpred.contract import Prediction
 
@@ -394,12 +394,11 @@ class Trajectron(TrajectoryModel):
         offset = torch.where(si[:, None], v_last, torch.zeros_like(v_last))
         scale, offset = scale.repeat_interleave(k, dim=0), offset.repeat_interleave(k, dim=0)
         s = self._initial_state(batch, si).repeat_interleave(k, dim=0)
-        P = initial_covariance(rows, p0=self.p0, dtype=x_enc.dtype, device=x_enc.device)
         if n_draws:
             z_draw = torch.multinomial(log_p.exp(), n_draws, replacement=True)  # [A, S]
             pick = (torch.arange(a_n, device=x_enc.device)[:, None] * k + z_draw).reshape(-1)
             d = self.p0**0.5 * torch.randn(pick.numel(), STATE_DIM, 1, dtype=x_enc.dtype, device=x_enc.device)
-        means, covs, draws = [], [], []
+        means, jacobians, noises, draws = [], [], [], []
         for _ in range(self.pred_len):
             gi = torch.addmm(gi_const, a, self.dec_in_a.weight.T)
             gh = self.dec_hh(h)
@@ -418,16 +417,18 @@ class Trajectron(TrajectoryModel):
             s = torch.where(si_rows[:, None], s_i, s_u)
             f_s = torch.where(si_rows[:, None, None], fs_i, fs_u)
             g = torch.where(si_rows[:, None, None], fu_i, fu_u) @ gaussian_cholesky_2d(sigma, corr)
-            P = ekf_predict(P, f_s, g @ g.transpose(-1, -2))
             means.append(s[:, :2])
-            covs.append(P[:, :2, :2])
+            jacobians.append(f_s)
+            noises.append(g @ g.transpose(-1, -2))
             if n_draws:
                 eps = torch.randn(pick.numel(), 2, 1, dtype=x_enc.dtype, device=x_enc.device)
                 d = f_s[pick] @ d + g[pick] @ eps
                 draws.append(s[pick, :2] + d[:, :2, 0])
             a = mu  # Trajectron++ feeds back the control (a sample there; the mean here, see class doc)
         mean = torch.stack(means, dim=1).view(a_n, k, self.pred_len, 2)
-        cov = torch.stack(covs, dim=1).view(a_n, k, self.pred_len, 2, 2)
+        # the covariance never feeds back into the mean or the draws: its recursion runs after them, all steps at once
+        P_all = covariance_rollout(torch.stack(jacobians, dim=1), torch.stack(noises, dim=1), p0=self.p0)
+        cov = P_all[..., :2, :2].reshape(a_n, k, self.pred_len, 2, 2)
         samples = torch.stack(draws, dim=1).view(a_n, n_draws, self.pred_len, 2) if n_draws else None
         return mean, cov, samples
 
