@@ -359,3 +359,34 @@ def test_horizon_rows_pool_seeds_by_their_registry_label(tmp_path, capsys):
     curves[str(tmp_path / "a1")] = torch.zeros(3, dtype=torch.float64)
     with pytest.raises(TrajpredError, match="H8 on round: its runs predict different horizons"):
         row_curves(curves)
+
+
+def test_speed_breakdown_by_hand():
+    from trajpred.runs.speed import speed_breakdown
+
+    # dt 1, 2 steps. Agent 0 stands (v 0) and the model drifts it 1 m along x; agent 1 walks at 1 m/s along y
+    # and the model predicts half of constant velocity's reach while the truth goes 1.5x as far.
+    state = torch.tensor([[0.0, 0.0, 0.0, 0.0], [10.0, 0.0, 0.0, 1.0]])
+    pred = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[10.0, 0.5], [10.0, 1.0]]])
+    truth = torch.tensor([[[0.0, 0.0], [0.0, 0.0]], [[10.0, 1.5], [10.0, 3.0]]])
+    rows = speed_breakdown(pred, truth, state, dt=1.0, edges=(0.0, 0.5))
+    stand, walk = rows
+    assert (stand["lo"], stand["hi"], stand["n"], walk["n"], walk["hi"]) == (0.0, 0.5, 1, 1, float("inf"))
+    assert stand["ade"] == 1.0 and stand["ade_cv"] == 0.0  # CV keeps a standing agent where it is
+    assert math.isnan(stand["ratio"]) and math.isnan(stand["ratio_true"])  # no heading to go along
+    assert walk["ade"] == pytest.approx((1.0 + 2.0) / 2) and walk["ade_cv"] == pytest.approx((0.5 + 1.0) / 2)
+    assert walk["ratio"] == pytest.approx(0.5) and walk["ratio_true"] == pytest.approx(1.5)
+    empty = speed_breakdown(pred, truth, state, dt=1.0, edges=(0.0, 5.0, 9.0))
+    assert empty[1]["n"] == 0 and math.isnan(empty[1]["ade"])
+    with pytest.raises(TrajpredError, match="must increase from 0"):
+        speed_breakdown(pred, truth, state, dt=1.0, edges=(0.5, 0.2))
+
+
+def test_speed_breakdown_of_a_run_counts_its_fully_scored_agents(default_run, capsys):
+    from trajpred.runs.speed import main, run_breakdown
+
+    rows = run_breakdown(default_run, edges=(0.0, 10.0, 25.0))
+    assert sum(r["n"] for r in rows) > 0 and all(r["ade"] > 0 or r["n"] == 0 for r in rows)
+    assert main([str(default_run), "--edges", "0,10,25"]) == 0
+    assert "along-track" in capsys.readouterr().out
+    assert main([str(default_run), "--edges", "0,x"]) == 2 and "comma-separated" in capsys.readouterr().err
