@@ -13,9 +13,11 @@ from omegaconf import DictConfig, OmegaConf
 from trajpred.registry import PART_GROUPS
 
 #: Settings that say where or how visibly a run works, not what it computes: a finished run with
-#: other values of these is still the same run.
+#: other values of these is still the same run. The dense attention switches choose between two
+#: evaluations of the same function (tested equal to the edge list), as the CPU kernels do.
 PLACE_SETTINGS = ("skip_if_done", "cache_dir", "ckpt_path", "data.cache_dir", "data.raw_dir", "data.num_workers",
-                  "data.preprocess_workers", "trainer.enable_progress_bar", "logger")
+                  "data.preprocess_workers", "trainer.enable_progress_bar", "logger",
+                  "model.encoder.dense_attention", "model.decoder.dense_attention")
 #: Top-level nodes that state nothing of their own: ``horizon`` is derived from ``data.*``, and the part
 #: groups (``encoder``, ``decoder``, ``dynamics``) reach a run only through ``model.*`` (resolved there for
 #: the proposed model; never built by a baseline, whose run they must not invalidate).
