@@ -33,6 +33,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.context_dim": 0,
     "model.dynamics.damping_init": None,
     "model.dynamics.max_turn_rate": None,
+    "model.encoder.neighbours": True,
     "system.nll_trains_mean": True,
 }
 #: Settings removed after runs were made, with the value at which those runs computed what the code does now:

@@ -12,6 +12,7 @@ model:
   context_dim: 0
   control_dim: 16
 encoder:
+  neighbours: true
   relative: false
   zero_head: false
   expand: 4

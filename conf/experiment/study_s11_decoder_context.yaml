@@ -15,6 +15,7 @@ model:
   context_dim: 48
   control_dim: 16
 encoder:
+  neighbours: true
   relative: true
   zero_head: false
   expand: 4

@@ -12,6 +12,7 @@ model:
   context_dim: 0
   control_dim: 16
 encoder:
+  neighbours: true
   relative: true
   zero_head: true
   expand: 4

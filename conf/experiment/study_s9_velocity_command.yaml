@@ -14,6 +14,7 @@ model:
   context_dim: 0
   control_dim: 16
 encoder:
+  neighbours: true
   relative: true
   zero_head: false
   expand: 4

@@ -126,3 +126,21 @@ def test_dense_per_step_blocks_equal_the_edge_list(relative):
     fewer = {**fields, "edge_index": batch.edge_index[:, 1:], "edge_time": batch.edge_time[1:],
              "edge_attr": batch.edge_attr[1:]}
     torch.testing.assert_close(enc(**fewer, blocks=blocks), enc(**fewer, blocks=None), rtol=0, atol=0)
+
+
+def test_without_neighbours_an_agent_reads_its_own_track_only(scene):
+    """encoder.neighbours=false (study s14): moving another agent leaves an agent's features unchanged;
+    with neighbours it changes them."""
+    torch.manual_seed(0)
+    batch = Batch.from_data_list([scene(n_nodes=4, obs_len=6, generator=torch.Generator().manual_seed(5))])
+    for key in ("x", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    moved = batch.x.clone()
+    moved[1, :, :2] += 3.0
+    for neighbours in (False, True):
+        enc = GraphEncoder(in_features=9, static_features=8, out_features=8, heads=2, relative=True,
+                           neighbours=neighbours).double()
+        out, out_moved = enc(**_fields(batch)), enc(**{**_fields(batch), "x": moved})
+        others = torch.arange(batch.num_nodes) != 1
+        change = (out[others] - out_moved[others]).abs().amax()
+        assert (change == 0) if not neighbours else (change > 1e-6)

@@ -34,6 +34,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
         relative: bool,
         zero_head: bool,
         dense_attention: bool,
+        neighbours: bool,
     ) -> None:
         super().__init__()
         self.graph = GraphEncoder(
@@ -46,6 +47,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
             relative=relative,
             dropout=dropout,
             dense_attention=dense_attention,
+            neighbours=neighbours,
         )
         self.head = nn.Linear(hidden, out_features)
         if zero_head:
@@ -97,6 +99,8 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         dense_attention: the graph encoder attends on dense per-step blocks where
             the caller passes them and the graphs are complete (the same function;
             see :class:`~trajpred.models.graph_encoder.GraphEncoder`).
+        neighbours: the graph encoder attends over the present agents; ``False``:
+            over the agent itself only (ablation s14).
         relative: translation-invariant graph-encoder inputs (see
             :class:`~trajpred.models.graph_encoder.GraphEncoder`).
         zero_head: initialise the output head to zero, so ``u_0 = 0`` and the
@@ -129,6 +133,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         zero_head: bool = False,
         dropout: float = 0.0,
         dense_attention: bool = True,
+        neighbours: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -142,6 +147,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             zero_head=zero_head,
             dropout=dropout,
             dense_attention=dense_attention,
+            neighbours=neighbours,
         )
         self.mamba = MambaStack(
             d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
@@ -169,7 +175,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads, d_state,
         d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout, relative,
-        zero_head, dense_attention: as in
+        zero_head, dense_attention, neighbours: as in
         :class:`SingleMambaEncoder`.
         n_layers: Mamba blocks in *each* of the three stacks.
 
@@ -196,6 +202,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         zero_head: bool = False,
         dropout: float = 0.0,
         dense_attention: bool = True,
+        neighbours: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -209,6 +216,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
             zero_head=zero_head,
             dropout=dropout,
             dense_attention=dense_attention,
+            neighbours=neighbours,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
         self.forward_branch = MambaStack(**kw)

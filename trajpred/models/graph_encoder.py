@@ -168,6 +168,9 @@ class GraphEncoder(nn.Module):
             (:func:`~trajpred.models.dense_gat.gatv2_dense`, the same function; the
             edge embedding as its rank-one terms, so the fused pair-logits kernel runs);
             ``False``: always the PyG edge list.
+        neighbours: attend over the present agents (eq. 9-10); ``False``: over the
+            agent itself only (its self loop), so its features are its own track's
+            and no neighbour's motion enters them (an ablation: model study s14).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T] bool; static: [A, S];
@@ -189,10 +192,12 @@ class GraphEncoder(nn.Module):
         dropout: float = 0.0,
         relative: bool = False,
         dense_attention: bool = True,
+        neighbours: bool = True,
     ) -> None:
         super().__init__()
         self.relative = bool(relative)
         self.dense_attention = bool(dense_attention)
+        self.neighbours = bool(neighbours)
         if out_features % heads:
             raise ConfigError(f"encoder: hidden={out_features} must be divisible by heads={heads}")
         self.scaler = NodeFeatureScaler(
@@ -226,6 +231,8 @@ class GraphEncoder(nn.Module):
     ) -> Tensor:
         n_agents, n_steps = obs_mask.shape
         feats = self.scaler(relative_history(x, obs_mask) if self.relative else x, obs_mask, static)  # [A, T, F]
+        if not self.neighbours:  # self loops only (the layer adds them): each agent attends to itself
+            edge_index, edge_time, edge_attr = edge_index[:, :0], edge_time[:0], edge_attr[:0]
         if blocks is not None and self.dense_attention and blocks.steps_pay_off(obs_mask, edge_index.shape[1]):
             h = self._dense(x, obs_mask, feats, edge_index, edge_time, edge_attr, blocks)
         else:
