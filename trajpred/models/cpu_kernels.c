@@ -347,9 +347,8 @@
             }                                                                                        \
     }                                                                                                \
                                                                                                      \
-    int covariance_forward_##SUFFIX(long a_begin, long a_end, long Tn, long n, long unused,          \
+    int covariance_forward_##SUFFIX(long a_begin, long a_end, long Tn, long n,                     \
                                     const T *F, const T *Q, const T *p0_p, T *P) {                   \
-        (void)unused;                                                                                \
         const long nn = n * n;                                                                       \
         T *w = (T *)malloc(sizeof(T) * (size_t)(3 * nn)); /* P_k, F P_k, F P_k F^T */                 \
         if (!w) return 1;                                                                            \
@@ -371,10 +370,9 @@
         return 0;                                                                                    \
     }                                                                                                \
                                                                                                      \
-    int covariance_backward_##SUFFIX(long a_begin, long a_end, long Tn, long n, long unused,         \
+    int covariance_backward_##SUFFIX(long a_begin, long a_end, long Tn, long n,                    \
                                      const T *F, const T *P, const T *p0_p, const T *G, T *gF,       \
                                      T *gQ) {                                                        \
-        (void)unused;                                                                                \
         const long nn = n * n;                                                                       \
         T *w = (T *)malloc(sizeof(T) * (size_t)(5 * nn));                                            \
         if (!w) return 1;                                                                            \

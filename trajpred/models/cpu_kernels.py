@@ -56,7 +56,7 @@ _SUFFIX = {torch.float32: "f32", torch.float64: "f64"}
 #: The kernels of cpu_kernels.c: how many integer arguments each takes (row range, sizes, flags), then arrays.
 _SIGNATURES = {"scan_forward": (6, 9), "scan_backward": (6, 16), "conv_silu_forward": (5, 4),
                "conv_silu_backward": (5, 7), "pair_logits_forward": (5, 8), "pair_logits_backward": (5, 13),
-               "covariance_forward": (5, 4), "covariance_backward": (5, 6)}
+               "covariance_forward": (4, 4), "covariance_backward": (4, 6)}
 
 
 def _cpu_flags() -> str:
@@ -212,7 +212,6 @@ def conv_silu_backward(x: Tensor, wT: Tensor, bias: Tensor, go: Tensor) -> tuple
     return gx, gwT.sum(0), gbias.sum(0)
 
 
-
 def pair_logits_forward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor, valid: Tensor, *,
                         heads: int, slope: float) -> Tensor:
     """``sum_c att_c leaky_relu(a_ic + b_jc + w_ij e_c)`` per head [S, n, n, heads] on valid pairs, 0 elsewhere.
@@ -251,7 +250,7 @@ def covariance_forward(F: Tensor, Q: Tensor, p0: float) -> Tensor:
     P = torch.empty_like(F)
     p0_t = torch.tensor([p0], dtype=F.dtype)
     fn = getattr(kernel(), f"covariance_forward_{_SUFFIX[F.dtype]}")
-    common = (steps, n, 0, _p(F), _p(Q), _p(p0_t), _p(P))
+    common = (steps, n, _p(F), _p(Q), _p(p0_t), _p(P))
     _run(fn, _ranges(agents), lambda i: common)
     return P
 
@@ -262,6 +261,6 @@ def covariance_backward(F: Tensor, P: Tensor, p0: float, G: Tensor) -> tuple[Ten
     gF, gQ = torch.empty_like(F), torch.empty_like(F)
     p0_t = torch.tensor([p0], dtype=F.dtype)
     fn = getattr(kernel(), f"covariance_backward_{_SUFFIX[F.dtype]}")
-    common = (steps, n, 0, _p(F), _p(P), _p(p0_t), _p(G), _p(gF), _p(gQ))
+    common = (steps, n, _p(F), _p(P), _p(p0_t), _p(G), _p(gF), _p(gQ))
     _run(fn, _ranges(agents), lambda i: common)
     return gF, gQ

@@ -20,13 +20,12 @@ from pathlib import Path
 
 import torch
 from torch import Tensor
-from torch_geometric.data import Batch
 
 from trajpred.errors import TrajpredError
 from trajpred.report.layout import fmt_mean_std
 from trajpred.runs.record import RunRecord
 from trajpred.metrics.functional import _masked_errors, _norm2
-from trajpred.runs.load import load_run, read_config
+from trajpred.runs.load import load_run, read_config, split_batches
 from trajpred.text_table import Column, render
 
 
@@ -46,10 +45,8 @@ def step_errors(pred: Tensor, target: Tensor, mask: Tensor) -> tuple[Tensor, Ten
 def horizon_curve(run_dir: str | Path, *, cache_dir: str | None = None, batch_size: int = 256) -> Tensor:
     """Mean error per future step [T] (m) of a run on its test split; NaN where no agent is scored."""
     _, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
-    ds = datamodule.datasets["test"]
     total = count = None
-    for lo in range(0, len(ds), batch_size):
-        batch = Batch.from_data_list([ds[i] for i in range(lo, min(lo + batch_size, len(ds)))])
+    for batch in split_batches(datamodule, "test", batch_size):
         e, n = step_errors(system(batch).mean, batch.y[..., :2], system.scored_mask(batch))
         total, count = (e, n) if total is None else (total + e, count + n)
     if total is None:

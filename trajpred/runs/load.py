@@ -18,7 +18,7 @@ import inspect
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -258,6 +258,13 @@ def first_scenes(datamodule, n: int, split: str = "test") -> list[tuple[int, Dat
         raise TrajpredError(f"--scenes={n}: expected a positive number of scenes")
     ds = datamodule.datasets[split]
     return [(i, ds[i]) for i in range(min(n, len(ds)))]
+
+
+def split_batches(datamodule, split: str = "test", batch_size: int = 256) -> Iterator[Batch]:
+    """The samples of ``split`` in order, as PyG batches of at most ``batch_size`` samples."""
+    ds = datamodule.datasets[split]
+    for lo in range(0, len(ds), batch_size):
+        yield Batch.from_data_list([ds[i] for i in range(lo, min(lo + batch_size, len(ds)))])
 
 
 @torch.no_grad()

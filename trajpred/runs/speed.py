@@ -23,10 +23,9 @@ from pathlib import Path
 
 import torch
 from torch import Tensor
-from torch_geometric.data import Batch
 
 from trajpred.errors import TrajpredError
-from trajpred.runs.load import load_run, read_config
+from trajpred.runs.load import load_run, split_batches
 from trajpred.text_table import Column, render
 
 #: Speed bin edges (m/s): standing, slow, walking, fast (pedestrian scales; pass --edges for vehicles).
@@ -77,19 +76,16 @@ def speed_breakdown(pred: Tensor, truth: Tensor, state: Tensor, *, dt: float,
 def run_breakdown(run_dir: str | Path, *, edges: tuple[float, ...] = DEFAULT_EDGES, cache_dir: str | None = None,
                   batch_size: int = 256) -> list[dict[str, float]]:
     """:func:`speed_breakdown` of a finished run on its test split (agents scored at every future step)."""
-    _, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
-    dt = float(read_config(run_dir).horizon.dt)
-    ds = datamodule.datasets["test"]
+    cfg, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
     parts: list[tuple[Tensor, Tensor, Tensor]] = []
     with torch.no_grad():
-        for lo in range(0, len(ds), batch_size):
-            batch = Batch.from_data_list([ds[i] for i in range(lo, min(lo + batch_size, len(ds)))])
+        for batch in split_batches(datamodule, "test", batch_size):
             keep = system.scored_mask(batch).all(1)
             parts.append((system(batch).mean[keep], batch.y[keep, :, :2], batch.x[keep, -1, :4]))
     if not parts or sum(len(p[0]) for p in parts) == 0:
         raise TrajpredError(f"{run_dir}: no test agent is scored at every future step")
     pred, truth, state = (torch.cat(t) for t in zip(*parts))
-    return speed_breakdown(pred, truth, state, dt=dt, edges=edges)
+    return speed_breakdown(pred, truth, state, dt=float(cfg.horizon.dt), edges=edges)
 
 
 def main(argv: list[str] | None = None) -> int:
