@@ -128,3 +128,24 @@ def test_torch_compile_traces_the_torch_ops_without_graph_breaks():
     eager = pair_logits(a, b, w, e, att, valid, heads=2, slope=0.2)
     traced = torch.compile(pair_logits, backend="eager", fullgraph=True)(a, b, w, e, att, valid, heads=2, slope=0.2)
     torch.testing.assert_close(traced, eager, rtol=1e-6, atol=1e-6)
+
+
+@needs_compiler
+def test_wrong_shapes_raise_instead_of_reaching_the_kernel():
+    u, delta, A, B, C, D = _inputs(b=3)
+    with pytest.raises(ValueError, match=r"selective_scan: B must be a tensor of shape \[3, 3, 5\], got \[3, 5, 3\]$"):
+        selective_scan(u, delta, A, B.transpose(1, 2), C, D)
+    with pytest.raises(ValueError, match=r"selective_scan: delta_mask must be a tensor of shape \[3, 5\], got \[3, 4\]"):
+        selective_scan(u, delta, A, B, C, D, delta_mask=torch.ones(3, 4, dtype=torch.bool))
+    # the kernels' own wrappers also refuse non-contiguous tensors (the C code indexes them densely)
+    ut = u.transpose(1, 2)
+    with pytest.raises(ValueError, match=r"scan_forward: delta must be a contiguous tensor of shape"):
+        cpu_kernels.scan_forward(ut.contiguous(), delta, A.T.contiguous(), B.transpose(1, 2).contiguous(),
+                                 C.transpose(1, 2).contiguous(), D)
+    F = torch.eye(4, dtype=torch.float64).expand(2, 3, 4, 4).contiguous()
+    with pytest.raises(ValueError, match=r"covariance_forward: Q must be a contiguous tensor of shape \[2, 3, 4, 4\]"):
+        cpu_kernels.covariance_forward(F, F[:, :2].contiguous(), 1.0)
+    with pytest.raises(ValueError, match="do not split into 3 heads"):
+        a = torch.zeros(1, 2, 8, dtype=torch.float64)
+        cpu_kernels.pair_logits_forward(a, a, torch.zeros(1, 2, 2, dtype=torch.float64), a[0, 0], a[0, 0],
+                                        torch.ones(1, 2, dtype=torch.float64), heads=3, slope=0.2)

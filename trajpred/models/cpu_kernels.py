@@ -158,11 +158,29 @@ def _p(t: Tensor | None) -> int | None:
     return None if t is None else t.data_ptr()
 
 
+def check_shapes(where: str, *, contiguous: bool = False, **tensors: tuple[Tensor | None, tuple[int, ...]]) -> None:
+    """``ValueError`` naming ``where`` and the tensor unless each given tensor (None: absent, allowed) has its
+    ``shape`` (and is contiguous, if asked)."""
+    for name, (t, shape) in tensors.items():
+        if t is not None and (tuple(t.shape) != tuple(shape) or (contiguous and not t.is_contiguous())):
+            layout = "a contiguous tensor" if contiguous else "a tensor"
+            raise ValueError(f"{where}: {name} must be {layout} of shape {list(shape)}, got {list(t.shape)}"
+                             f"{' (not contiguous)' if contiguous and not t.is_contiguous() else ''}")
+
+
+def _expect(kernel_name: str, **tensors: tuple[Tensor | None, tuple[int, ...]]) -> None:
+    # The C code trusts the shapes: a wrong one would read or write past a buffer instead of raising.
+    check_shapes(kernel_name, contiguous=True, **tensors)
+
+
 def scan_forward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D: Tensor | None, *,
                  z: Tensor | None = None, mask: Tensor | None = None, softplus: bool = False) -> Tensor:
     """``y`` [b, L, d] of the scan, ``delta`` raw (``softplus``, then times ``mask``, in the kernel), gated by
     ``silu(z)``. Shapes (contiguous): u, delta, z [b, L, d]; mask [b, L]; At [N, d]; B, C [b, L, N]; D [d]."""
     b, length, d = u.shape
+    n = At.shape[0]
+    _expect("scan_forward", u=(u, (b, length, d)), delta=(delta, (b, length, d)), z=(z, (b, length, d)),
+            mask=(mask, (b, length)), At=(At, (n, d)), B=(B, (b, length, n)), C=(C, (b, length, n)), D=(D, (d,)))
     y = torch.empty_like(u)
     fn = getattr(kernel(), f"scan_forward_{_SUFFIX[u.dtype]}")
     common = (length, d, At.shape[0], int(softplus), _p(u), _p(delta), _p(mask), _p(At), _p(B), _p(C), _p(D),
@@ -176,6 +194,10 @@ def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D:
     """Gradients ``(gu, gdelta, gA [d, N], gB, gC, gD or None, gz or None)`` of :func:`scan_forward` (``gdelta``
     with respect to the raw ``delta``) for output gradient ``gy`` [b, L, d]."""
     b, length, d = u.shape
+    n = At.shape[0]
+    _expect("scan_backward", u=(u, (b, length, d)), delta=(delta, (b, length, d)), z=(z, (b, length, d)),
+            mask=(mask, (b, length)), At=(At, (n, d)), B=(B, (b, length, n)), C=(C, (b, length, n)), D=(D, (d,)),
+            gy=(gy, (b, length, d)))
     ranges = _ranges(b)
     gu, gdelta = torch.empty_like(u), torch.empty_like(delta)
     gB, gC = torch.empty_like(B), torch.empty_like(C)
@@ -192,6 +214,7 @@ def scan_backward(u: Tensor, delta: Tensor, At: Tensor, B: Tensor, C: Tensor, D:
 def conv_silu_forward(x: Tensor, wT: Tensor, bias: Tensor) -> Tensor:
     """``silu(causal depthwise conv(x))`` [b, L, d]. Shapes (contiguous): x [b, L, d]; wT [K, d]; bias [d]."""
     b, length, d = x.shape
+    _expect("conv_silu_forward", x=(x, (b, length, d)), wT=(wT, (wT.shape[0], d)), bias=(bias, (d,)))
     out = torch.empty_like(x)
     fn = getattr(kernel(), f"conv_silu_forward_{_SUFFIX[x.dtype]}")
     common = (length, d, wT.shape[0], _p(x), _p(wT), _p(bias), _p(out))
@@ -202,6 +225,8 @@ def conv_silu_forward(x: Tensor, wT: Tensor, bias: Tensor) -> Tensor:
 def conv_silu_backward(x: Tensor, wT: Tensor, bias: Tensor, go: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """Gradients ``(gx [b, L, d], gwT [K, d], gbias [d])`` for output gradient ``go`` [b, L, d]."""
     b, length, d = x.shape
+    _expect("conv_silu_backward", x=(x, (b, length, d)), wT=(wT, (wT.shape[0], d)), bias=(bias, (d,)),
+            go=(go, (b, length, d)))
     ranges = _ranges(b)
     gx = torch.empty_like(x)
     gwT = torch.zeros(len(ranges), *wT.shape, dtype=wT.dtype)
@@ -220,6 +245,10 @@ def pair_logits_forward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor,
     valid [S, n] (0/1 in the dtype of ``a``).
     """
     s, n, k = a.shape
+    if k % heads:
+        raise ValueError(f"pair_logits_forward: {k} channels do not split into {heads} heads")
+    _expect("pair_logits_forward", a=(a, (s, n, k)), b=(b, (s, n, k)), w=(w, (s, n, n)), e=(e, (k,)),
+            att=(att, (k,)), valid=(valid, (s, n)))
     out = a.new_empty(s, n, n, heads)
     slope_t = torch.tensor([slope], dtype=a.dtype)
     fn = getattr(kernel(), f"pair_logits_forward_{_SUFFIX[a.dtype]}")
@@ -232,6 +261,8 @@ def pair_logits_backward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor
                          heads: int, slope: float) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
     """Gradients ``(ga, gb, gw, ge, gatt)`` of :func:`pair_logits_forward` for the logits' gradient ``g``."""
     s, n, k = a.shape
+    _expect("pair_logits_backward", a=(a, (s, n, k)), b=(b, (s, n, k)), w=(w, (s, n, n)), e=(e, (k,)),
+            att=(att, (k,)), valid=(valid, (s, n)), g=(g, (s, n, n, heads)))
     ranges = _ranges(s)
     ga, gb, gw = torch.empty_like(a), torch.empty_like(b), torch.empty_like(w)
     ge = torch.zeros(len(ranges), k, dtype=a.dtype)  # one accumulator per range: no races
@@ -247,6 +278,7 @@ def pair_logits_backward(a: Tensor, b: Tensor, w: Tensor, e: Tensor, att: Tensor
 def covariance_forward(F: Tensor, Q: Tensor, p0: float) -> Tensor:
     """``P`` [A, T, n, n]: ``P_{k+1} = sym(F_k P_k F_k^T + Q_k)`` from ``p0 I``. Shapes (contiguous): F, Q [A, T, n, n]."""
     agents, steps, n, _ = F.shape
+    _expect("covariance_forward", F=(F, (agents, steps, n, n)), Q=(Q, (agents, steps, n, n)))
     P = torch.empty_like(F)
     p0_t = torch.tensor([p0], dtype=F.dtype)
     fn = getattr(kernel(), f"covariance_forward_{_SUFFIX[F.dtype]}")
@@ -258,6 +290,8 @@ def covariance_forward(F: Tensor, Q: Tensor, p0: float) -> Tensor:
 def covariance_backward(F: Tensor, P: Tensor, p0: float, G: Tensor) -> tuple[Tensor, Tensor]:
     """Gradients ``(gF, gQ)`` of :func:`covariance_forward` (its output ``P``) for ``G = dLoss/dP``."""
     agents, steps, n, _ = F.shape
+    _expect("covariance_backward", F=(F, (agents, steps, n, n)), P=(P, (agents, steps, n, n)),
+            G=(G, (agents, steps, n, n)))
     gF, gQ = torch.empty_like(F), torch.empty_like(F)
     p0_t = torch.tensor([p0], dtype=F.dtype)
     fn = getattr(kernel(), f"covariance_backward_{_SUFFIX[F.dtype]}")

@@ -239,6 +239,11 @@ def selective_scan(u: Tensor, delta: Tensor, A: Tensor, B: Tensor, C: Tensor, D:
         u, delta, z: [b, d, L]. A: [d, N]. B, C: [b, N, L]. D: [d] or None.
         delta_mask: [b, L] (bool or 0/1) or None. returns: [b, d, L]
     """
+    b, d, length = u.shape
+    n = A.shape[-1]
+    cpu_kernels.check_shapes("selective_scan", delta=(delta, (b, d, length)), A=(A, (d, n)), B=(B, (b, n, length)),
+                             C=(C, (b, n, length)), D=(D, (d,)), z=(z, (b, d, length)),
+                             delta_mask=(delta_mask, (b, length)))
     if _fused_selective_scan is not None and u.is_cuda:  # pragma: no cover - needs CUDA + mamba_ssm
         softplus_inside = delta_softplus and delta_mask is None
         delta = delta if softplus_inside else _scan_input(delta, delta_softplus, delta_mask)
