@@ -376,6 +376,12 @@ def test_speed_breakdown_by_hand():
     assert math.isnan(stand["ratio"]) and math.isnan(stand["ratio_true"])  # no heading to go along
     assert walk["ade"] == pytest.approx((1.0 + 2.0) / 2) and walk["ade_cv"] == pytest.approx((0.5 + 1.0) / 2)
     assert walk["ratio"] == pytest.approx(0.5) and walk["ratio_true"] == pytest.approx(1.5)
+    assert math.isnan(stand["along_heading"])  # no heading given
+    # headings: agent 0 faces +x (its drift is along it), agent 1 faces -y (against its walk)
+    stand, walk = speed_breakdown(pred, truth, state, dt=1.0, edges=(0.0, 0.5),
+                                  heading=torch.tensor([0.0, -math.pi / 2]))
+    assert stand["along_heading"] == pytest.approx(1.0) and stand["along_heading_true"] == 0.0
+    assert walk["along_heading"] == pytest.approx(-1.0) and walk["along_heading_true"] == pytest.approx(-3.0)
     empty = speed_breakdown(pred, truth, state, dt=1.0, edges=(0.0, 5.0, 9.0))
     assert empty[1]["n"] == 0 and math.isnan(empty[1]["ade"])
     with pytest.raises(TrajpredError, match="must increase from 0"):
@@ -388,5 +394,6 @@ def test_speed_breakdown_of_a_run_counts_its_fully_scored_agents(default_run, ca
     rows = run_breakdown(default_run, edges=(0.0, 10.0, 25.0))
     assert sum(r["n"] for r in rows) > 0 and all(r["ade"] > 0 or r["n"] == 0 for r in rows)
     assert main([str(default_run), "--edges", "0,10,25"]) == 0
-    assert "along-track" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "along-track" in out and "along heading (m)" in out
     assert main([str(default_run), "--edges", "0,x"]) == 2 and "comma-separated" in capsys.readouterr().err

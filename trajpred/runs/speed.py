@@ -5,15 +5,19 @@
 For each run directory, the test split's agents that are scored at every
 future step (``system.scored``), from its best checkpoint, grouped by the
 speed ``|v_0|`` of their last observed state: how many, the run's ADE and
-constant velocity's from the same state, and the along-track ratio of the
+constant velocity's from the same state, the along-track ratio of the
 final displacement
 
 .. math:: r = \\frac{(p_T - p_0) \\cdot v_0 / |v_0|}{|v_0|\\, T\\, \\Delta t}
 
 of the run's prediction and of the truth (1: as far along the last heading as
-constant velocity goes; below 1: slower). A model that trails constant
-velocity shows here whether standing agents drift (the lowest bin) or movers
-are slowed or sped up where the truth is not (``r`` against the truth's ``r``).
+constant velocity goes; below 1: slower), and the final displacement along
+the agent's last observed *heading* feature ``(cos h, sin h)`` (m), which is
+defined for standing agents too (pedestrian readers keep the last moving
+heading). A model that trails constant velocity shows here whether standing
+agents drift (the lowest bin) and which way: a displacement against the
+heading where the truth's is not is a deceleration prior keyed on the
+heading, applied to agents that have no speed left to lose.
 """
 from __future__ import annotations
 
@@ -24,6 +28,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from trajpred.contract import NODE_FEATURES
 from trajpred.errors import TrajpredError
 from trajpred.runs.load import load_run, split_batches
 from trajpred.text_table import Column, render
@@ -33,7 +38,7 @@ DEFAULT_EDGES = (0.0, 0.2, 0.8, 1.5)
 
 
 def speed_breakdown(pred: Tensor, truth: Tensor, state: Tensor, *, dt: float,
-                    edges: tuple[float, ...] = DEFAULT_EDGES) -> list[dict[str, float]]:
+                    edges: tuple[float, ...] = DEFAULT_EDGES, heading: Tensor | None = None) -> list[dict[str, float]]:
     """One row per speed bin ``[edges[i], edges[i+1])`` (the last open-ended) of fully scored agents.
 
     Args:
@@ -41,10 +46,13 @@ def speed_breakdown(pred: Tensor, truth: Tensor, state: Tensor, *, dt: float,
         state: last observed state ``(px, py, vx, vy)`` [A, 4].
         dt: step length (s).
         edges: increasing bin edges (m/s), from 0.
+        heading: last observed heading (rad) [A], or None.
 
     Returns:
-        rows with ``lo``, ``hi`` (inf for the last), ``n``, ``ade``, ``ade_cv`` and the mean along-track
-        ratios ``ratio`` (prediction) and ``ratio_true`` (NaN in a bin whose agents do not move, |v_0| = 0).
+        rows with ``lo``, ``hi`` (inf for the last), ``n``, ``ade``, ``ade_cv``, the mean along-track
+        ratios ``ratio`` (prediction) and ``ratio_true`` (NaN in a bin whose agents do not move, |v_0| = 0),
+        and the mean final displacements along the heading ``along_heading`` and ``along_heading_true`` (m;
+        NaN without ``heading``).
     """
     if list(edges) != sorted(edges) or edges[0] != 0:
         raise TrajpredError(f"speed bins: edges {list(edges)} must increase from 0")
@@ -54,13 +62,18 @@ def speed_breakdown(pred: Tensor, truth: Tensor, state: Tensor, *, dt: float,
     ade = (pred - truth).norm(dim=-1).mean(1)
     ade_cv = (cv - truth).norm(dim=-1).mean(1)
     speed = v0.norm(dim=-1)
-    heading = v0 / speed.clamp(min=1e-12)[:, None]
+    direction = v0 / speed.clamp(min=1e-12)[:, None]
     reach = speed * pred.shape[1] * dt
 
     def ratio(traj: Tensor) -> Tensor:
-        return ((traj[:, -1] - p0) * heading).sum(-1) / reach
+        return ((traj[:, -1] - p0) * direction).sum(-1) / reach
 
     r_pred, r_true = ratio(pred), ratio(truth)
+    if heading is None:
+        h_pred = h_true = torch.full_like(speed, float("nan"))
+    else:
+        unit = torch.stack([heading.cos(), heading.sin()], dim=-1).to(state.dtype)
+        h_pred, h_true = (((traj[:, -1] - p0) * unit).sum(-1) for traj in (pred, truth))
     rows = []
     for lo, hi in zip(edges, [*edges[1:], float("inf")]):
         k = (speed >= lo) & (speed < hi)
@@ -69,7 +82,9 @@ def speed_breakdown(pred: Tensor, truth: Tensor, state: Tensor, *, dt: float,
                      "ade": float(ade[k].mean()) if k.any() else float("nan"),
                      "ade_cv": float(ade_cv[k].mean()) if k.any() else float("nan"),
                      "ratio": float(r_pred[moving].mean()) if moving.any() else float("nan"),
-                     "ratio_true": float(r_true[moving].mean()) if moving.any() else float("nan")})
+                     "ratio_true": float(r_true[moving].mean()) if moving.any() else float("nan"),
+                     "along_heading": float(h_pred[k].mean()) if k.any() else float("nan"),
+                     "along_heading_true": float(h_true[k].mean()) if k.any() else float("nan")})
     return rows
 
 
@@ -77,15 +92,16 @@ def run_breakdown(run_dir: str | Path, *, edges: tuple[float, ...] = DEFAULT_EDG
                   batch_size: int = 256) -> list[dict[str, float]]:
     """:func:`speed_breakdown` of a finished run on its test split (agents scored at every future step)."""
     cfg, datamodule, system = load_run(run_dir, cache_dir=cache_dir)
-    parts: list[tuple[Tensor, Tensor, Tensor]] = []
+    parts: list[tuple[Tensor, Tensor, Tensor, Tensor]] = []
     with torch.no_grad():
         for batch in split_batches(datamodule, "test", batch_size):
             keep = system.scored_mask(batch).all(1)
-            parts.append((system(batch).mean[keep], batch.y[keep, :, :2], batch.x[keep, -1, :4]))
+            parts.append((system(batch).mean[keep], batch.y[keep, :, :2], batch.x[keep, -1, :4],
+                          batch.x[keep, -1, NODE_FEATURES.index("heading")]))
     if not parts or sum(len(p[0]) for p in parts) == 0:
         raise TrajpredError(f"{run_dir}: no test agent is scored at every future step")
-    pred, truth, state = (torch.cat(t) for t in zip(*parts))
-    return speed_breakdown(pred, truth, state, dt=float(cfg.horizon.dt), edges=edges)
+    pred, truth, state, heading = (torch.cat(t) for t in zip(*parts))
+    return speed_breakdown(pred, truth, state, dt=float(cfg.horizon.dt), edges=edges, heading=heading)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     columns = [Column("run", "run", ""), Column("bin", "|v0| (m/s)", ""), Column("n", "agents", "d"),
                Column("ade", "ADE", ".3f"), Column("ade_cv", "CV ADE", ".3f"),
-               Column("ratio", "along-track", ".3f"), Column("ratio_true", "truth's", ".3f")]
+               Column("ratio", "along-track", ".3f"), Column("ratio_true", "truth's", ".3f"),
+               Column("along_heading", "along heading (m)", "+.3f"), Column("along_heading_true", "truth's (m)", "+.3f")]
     rows, failed = [], 0
     for run_dir in args.run_dirs:
         try:
