@@ -1,10 +1,11 @@
 import pytest
 import torch
+import torch.nn.functional as F
 from torch_geometric.data import Batch
 
 from trajpred.data.sample import make_sample
 from trajpred.errors import ConfigError
-from trajpred.models.graph_encoder import GraphEncoder, NodeFeatureScaler
+from trajpred.models.graph_encoder import GraphEncoder, NodeFeatureScaler, relative_history
 
 
 def _fields(b):
@@ -144,3 +145,50 @@ def test_without_neighbours_an_agent_reads_its_own_track_only(scene):
         others = torch.arange(batch.num_nodes) != 1
         change = (out[others] - out_moved[others]).abs().amax()
         assert (change == 0) if not neighbours else (change > 1e-6)
+
+
+@pytest.mark.parametrize("relative", [False, True])
+def test_without_neighbours_equals_the_layer_on_self_loops(scene, relative):
+    """The self-only shortcut (a softmax over one edge is 1) is PyG's GATv2Conv on the self loops alone, values and
+    gradients, absent steps included; in training with attention dropout a node's message is dropped or scaled."""
+    torch.manual_seed(0)
+    batch = Batch.from_data_list([scene(n_nodes=5, obs_len=6, generator=torch.Generator().manual_seed(2))])
+    for key in ("x", "static", "edge_attr"):
+        batch[key] = batch[key].double()
+    enc = GraphEncoder(in_features=9, static_features=8, out_features=8, heads=2, relative=relative,
+                       neighbours=False).double()
+    x = batch.x.clone().requires_grad_()
+    fields = {**_fields(batch), "x": x}
+    out = enc(**fields)
+    feats = enc.scaler(relative_history(x, batch.obs_mask) if relative else x, batch.obs_mask, batch.static)
+    flat = feats.transpose(0, 1).reshape(-1, feats.shape[-1])
+    none = torch.zeros(2, 0, dtype=torch.long)  # no edges: the layer adds the self loops
+    ref = enc.conv(flat, none, torch.zeros(0, enc.conv.lin_edge.weight.shape[1], dtype=flat.dtype))
+    ref = F.silu(ref.reshape(feats.shape[1], feats.shape[0], -1).transpose(0, 1)) * batch.obs_mask[..., None]
+    torch.testing.assert_close(out, ref, rtol=1e-12, atol=1e-12)
+    w = torch.randn_like(out)
+    wrt = [x, *(p for p in enc.parameters() if p.requires_grad)]
+    got = torch.autograd.grad((out * w).sum(), wrt, allow_unused=True)
+    want = torch.autograd.grad((ref * w).sum(), wrt, allow_unused=True)
+    for a, b in zip(got, want):  # the attention's own weights get no gradient from one edge: None or zeros
+        a = torch.zeros_like(b) if a is None and b is not None else a
+        b = torch.zeros_like(a) if b is None and a is not None else b
+        if a is not None:
+            torch.testing.assert_close(a, b, rtol=1e-11, atol=1e-11)
+    # attention dropout: each (node, step, head) message is kept at 1 / (1 - p) or dropped
+    drop = GraphEncoder(in_features=9, static_features=8, out_features=8, heads=2, relative=relative,
+                        neighbours=False, dropout=0.5).double()
+    drop.load_state_dict(enc.state_dict())
+    drop.train()
+    torch.manual_seed(1)
+    trained = drop(**_fields(batch))
+    root = drop.conv.res(feats.detach()) + drop.conv.bias
+    msg = drop.conv.lin_l(feats.detach()).unflatten(-1, (2, -1))
+    present = batch.obs_mask
+    h = trained.unflatten(-1, (2, -1))  # each present (node, step, head): root + 0 or 2 x its message
+    cand = [F.silu(root.unflatten(-1, (2, -1)) + s * msg) for s in (0.0, 2.0)]
+    close = [(h - c).abs().amax(-1) < 1e-12 for c in cand]
+    assert bool(((close[0] | close[1]) | ~present[..., None]).all())
+    assert bool(close[0][present].any()) and bool(close[1][present].any())
+    drop.eval()
+    torch.testing.assert_close(drop(**_fields(batch)), enc(**_fields(batch)), rtol=0, atol=0)

@@ -231,9 +231,9 @@ class GraphEncoder(nn.Module):
     ) -> Tensor:
         n_agents, n_steps = obs_mask.shape
         feats = self.scaler(relative_history(x, obs_mask) if self.relative else x, obs_mask, static)  # [A, T, F]
-        if not self.neighbours:  # self loops only (the layer adds them): each agent attends to itself
-            edge_index, edge_time, edge_attr = edge_index[:, :0], edge_time[:0], edge_attr[:0]
-        if blocks is not None and self.dense_attention and blocks.steps_pay_off(obs_mask, edge_index.shape[1]):
+        if not self.neighbours:
+            h = self._self_only(feats)
+        elif blocks is not None and self.dense_attention and blocks.steps_pay_off(obs_mask, edge_index.shape[1]):
             h = self._dense(x, obs_mask, feats, edge_index, edge_time, edge_attr, blocks)
         else:
             flat = feats.transpose(0, 1).reshape(n_steps * n_agents, -1)  # node id t * A + n
@@ -249,6 +249,19 @@ class GraphEncoder(nn.Module):
 
     def _distance_weight(self, d: Tensor) -> Tensor:
         return torch.exp(-((d / self.bandwidth) ** 2))
+
+    def _self_only(self, feats: Tensor) -> Tensor:
+        """The layer on self loops alone, [A, T, out] before the SiLU: a softmax over one edge is 1, so each
+        node's output is its own message ``lin_l h`` plus the root term and the bias (the PyG layer on the
+        self loops gives the same, tested), with the attention dropout's mask and scale on that 1."""
+        conv = self.conv
+        out = conv.lin_l(feats)
+        if self.training and conv.dropout > 0:  # as the layer drops an attention coefficient
+            keep = F.dropout(feats.new_ones(*feats.shape[:2], conv.heads, 1), p=conv.dropout)
+            out = (out.unflatten(-1, (conv.heads, -1)) * keep).flatten(-2)
+        if conv.res is not None:
+            out = out + conv.res(feats)
+        return out if conv.bias is None else out + conv.bias
 
     def _dense(self, x: Tensor, obs_mask: Tensor, feats: Tensor, edge_index: Tensor, edge_time: Tensor,
                edge_attr: Tensor, blocks: DenseBlocks) -> Tensor:
