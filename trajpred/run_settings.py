@@ -34,6 +34,8 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.dynamics.damping_init": None,
     "model.dynamics.max_turn_rate": None,
     "model.encoder.neighbours": True,
+    "model.encoder.read_heading": True,
+    "model.read_heading": True,
     "system.nll_trains_mean": True,
 }
 #: Settings removed after runs were made, with the value at which those runs computed what the code does now:

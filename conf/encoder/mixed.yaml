@@ -12,3 +12,4 @@ relative: true  # translation-invariant inputs (positions relative to the agent'
 zero_head: false  # true: u_0 = 0 at init, the rollout starts as constant velocity (study s2: worse on roundabouts)
 dense_attention: true  # attend on dense per-step blocks where each step's graph joins every present pair (same function as the edge list, faster)
 neighbours: false  # attend over the agent itself only (model study s14: better than the neighbours of eq. 9-10 on all three datasets, 3 seeds); true: the paper
+read_heading: true  # false: leave the heading feature out (data whose heading is derived from the velocity; model study s15)

@@ -15,6 +15,7 @@ model:
   control_dim: 64
 encoder:
   neighbours: true
+  read_heading: true
   relative: true
   zero_head: false
   expand: 4

@@ -16,6 +16,7 @@ model:
   control_dim: 16
 encoder:
   neighbours: false
+  read_heading: true
   relative: true
   zero_head: false
   expand: 4

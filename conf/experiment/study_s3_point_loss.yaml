@@ -13,6 +13,7 @@ model:
   control_dim: 16
 encoder:
   neighbours: true
+  read_heading: true
   relative: true
   zero_head: true
   expand: 4

@@ -15,6 +15,7 @@ model:
   control_dim: 16
 encoder:
   neighbours: true
+  read_heading: true
   relative: true
   zero_head: false
   expand: 4

@@ -4,3 +4,4 @@ pred_len: ${horizon.pred_len}
 dt: ${horizon.dt}
 hidden: 64
 embedding: 64
+read_heading: true  # false: leave the heading feature out (data whose heading is derived from the velocity; model study s15)

@@ -192,3 +192,21 @@ def test_without_neighbours_equals_the_layer_on_self_loops(scene, relative):
     assert bool(close[0][present].any()) and bool(close[1][present].any())
     drop.eval()
     torch.testing.assert_close(drop(**_fields(batch)), enc(**_fields(batch)), rtol=0, atol=0)
+
+
+def test_read_heading_false_leaves_the_heading_out():
+    """read_heading=false drops the (cos, sin) columns: the other features are unchanged and the heading no longer
+    moves the output; a scaler without a heading feature refuses it."""
+    g = torch.Generator().manual_seed(0)
+    x, static = torch.randn(3, 4, 9, generator=g, dtype=torch.float64), torch.rand(3, 8, generator=g, dtype=torch.float64)
+    mask = torch.ones(3, 4, dtype=torch.bool)
+    with_heading = NodeFeatureScaler(in_features=9).double()
+    without = NodeFeatureScaler(in_features=9, read_heading=False).double()
+    assert (with_heading.out_features, without.out_features) == (18, 16)
+    full, cut = with_heading(x, mask, static), without(x, mask, static)
+    torch.testing.assert_close(cut, torch.cat([full[..., :6], full[..., 8:]], dim=-1), rtol=0, atol=0)
+    turned = x.clone()
+    turned[..., 6] += 1.0
+    assert torch.equal(without(turned, mask, static), cut) and not torch.equal(with_heading(turned, mask, static), full)
+    with pytest.raises(ConfigError, match="read_heading=false needs a heading feature"):
+        NodeFeatureScaler(in_features=4, feature_scale=(1.0,) * 4, read_heading=False)

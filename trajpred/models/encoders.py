@@ -35,6 +35,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
         zero_head: bool,
         dense_attention: bool,
         neighbours: bool,
+        read_heading: bool,
     ) -> None:
         super().__init__()
         self.graph = GraphEncoder(
@@ -48,6 +49,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
             dropout=dropout,
             dense_attention=dense_attention,
             neighbours=neighbours,
+            read_heading=read_heading,
         )
         self.head = nn.Linear(hidden, out_features)
         if zero_head:
@@ -100,7 +102,9 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             the caller passes them and the graphs are complete (the same function;
             see :class:`~trajpred.models.graph_encoder.GraphEncoder`).
         neighbours: the graph encoder attends over the present agents; ``False``:
-            over the agent itself only (ablation s14).
+            over the agent itself only (model study s14).
+        read_heading: ``False``: the heading feature is left out of the inputs
+            (see :class:`~trajpred.models.graph_encoder.NodeFeatureScaler`).
         relative: translation-invariant graph-encoder inputs (see
             :class:`~trajpred.models.graph_encoder.GraphEncoder`).
         zero_head: initialise the output head to zero, so ``u_0 = 0`` and the
@@ -134,6 +138,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         dropout: float = 0.0,
         dense_attention: bool = True,
         neighbours: bool = True,
+        read_heading: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -148,6 +153,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
             dropout=dropout,
             dense_attention=dense_attention,
             neighbours=neighbours,
+            read_heading=read_heading,
         )
         self.mamba = MambaStack(
             d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
@@ -175,7 +181,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads, d_state,
         d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout, relative,
-        zero_head, dense_attention, neighbours: as in
+        zero_head, dense_attention, neighbours, read_heading: as in
         :class:`SingleMambaEncoder`.
         n_layers: Mamba blocks in *each* of the three stacks.
 
@@ -203,6 +209,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         dropout: float = 0.0,
         dense_attention: bool = True,
         neighbours: bool = True,
+        read_heading: bool = True,
     ) -> None:
         super().__init__(
             in_features=in_features,
@@ -217,6 +224,7 @@ class MixedMambaEncoder(_GraphMambaEncoder):
             dropout=dropout,
             dense_attention=dense_attention,
             neighbours=neighbours,
+            read_heading=read_heading,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
         self.forward_branch = MambaStack(**kw)

@@ -72,11 +72,16 @@ class NodeFeatureScaler(nn.Module):
         squash_indices: node features passed through ``asinh`` after scaling;
             ``None``: (7, 8) for the 9 contract features, else none.
         size_scale: divisor of width and length (m).
+        read_heading: ``False`` leaves the heading feature out (for data whose
+            heading is not measured but derived from the velocity, as ETH/UCY's:
+            it then repeats the velocity's direction for movers and, for agents
+            that stand, holds the direction they last moved in, the one input
+            that gives a standing agent an orientation; see model study s15).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features].
         returns: [A, T, out_features] with ``out_features = in_features +
-        (heading encoded) + static_features``.
+        (1 if the heading is encoded, -1 if it is left out) + static_features``.
     """
 
     def __init__(
@@ -88,6 +93,7 @@ class NodeFeatureScaler(nn.Module):
         heading_index: int | None = None,
         squash_indices: Sequence[int] | None = None,
         size_scale: float = 5.0,
+        read_heading: bool = True,
     ) -> None:
         super().__init__()
         contract = in_features == len(DEFAULT_FEATURE_SCALE)
@@ -119,17 +125,19 @@ class NodeFeatureScaler(nn.Module):
         self.register_buffer("static_scale", static_scale, persistent=False)
         self.register_buffer("squash", squash, persistent=False)
         self.heading_index = None if heading_index < 0 else heading_index
-        self.out_features = in_features + (self.heading_index is not None) + static_features
+        if not read_heading and self.heading_index is None:
+            raise ConfigError(f"encoder: read_heading=false needs a heading feature ({in_features} features have none)")
+        self.read_heading = bool(read_heading)
+        heading_width = 0 if self.heading_index is None else (1 if self.read_heading else -1)
+        self.out_features = in_features + heading_width + static_features
 
     def forward(self, x: Tensor, obs_mask: Tensor, static: Tensor) -> Tensor:
         f = x / self.scale
         f = torch.where(self.squash, torch.asinh(f), f)
         if self.heading_index is not None:
             h = x[..., self.heading_index]
-            f = torch.cat(
-                [f[..., : self.heading_index], torch.cos(h)[..., None], torch.sin(h)[..., None], f[..., self.heading_index + 1 :]],
-                dim=-1,
-            )
+            heading = [torch.cos(h)[..., None], torch.sin(h)[..., None]] if self.read_heading else []
+            f = torch.cat([f[..., : self.heading_index], *heading, f[..., self.heading_index + 1 :]], dim=-1)
         st = (static / self.static_scale).unsqueeze(1).expand(-1, x.shape[1], -1)
         f = torch.cat([f, st], dim=-1)
         # cos(0) = 1 etc.: masked steps must be exactly zero, as the contract's x is.
@@ -170,7 +178,8 @@ class GraphEncoder(nn.Module):
             ``False``: always the PyG edge list.
         neighbours: attend over the present agents (eq. 9-10); ``False``: over the
             agent itself only (its self loop), so its features are its own track's
-            and no neighbour's motion enters them (an ablation: model study s14).
+            and no neighbour's motion enters them (model study s14, the default).
+        read_heading: see :class:`NodeFeatureScaler`.
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T] bool; static: [A, S];
@@ -193,6 +202,7 @@ class GraphEncoder(nn.Module):
         relative: bool = False,
         dense_attention: bool = True,
         neighbours: bool = True,
+        read_heading: bool = True,
     ) -> None:
         super().__init__()
         self.relative = bool(relative)
@@ -201,7 +211,8 @@ class GraphEncoder(nn.Module):
         if out_features % heads:
             raise ConfigError(f"encoder: hidden={out_features} must be divisible by heads={heads}")
         self.scaler = NodeFeatureScaler(
-            in_features=in_features, static_features=static_features, feature_scale=feature_scale, size_scale=size_scale
+            in_features=in_features, static_features=static_features, feature_scale=feature_scale, size_scale=size_scale,
+            read_heading=read_heading,
         )
         # softplus^-1(bandwidth): the bandwidth stays positive without clamping
         bw = torch.tensor(float(edge_bandwidth))

@@ -51,6 +51,8 @@ class Seq2Seq(TrajectoryModel):
         embedding: width of the input embedding (64).
         feature_scale: per-feature divisors of the node features (``None``: the
             graph encoder's defaults).
+        read_heading: ``False``: the heading feature is left out of the inputs
+            (see :class:`~trajpred.models.graph_encoder.NodeFeatureScaler`).
 
     Shapes (A = batch.num_nodes):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` None.
@@ -66,13 +68,15 @@ class Seq2Seq(TrajectoryModel):
         hidden: int = 64,
         embedding: int = 64,
         feature_scale: Sequence[float] | None = None,
+        read_heading: bool = True,
     ) -> None:
         super().__init__()
         require_positive_int(pred_len=pred_len, hidden=hidden, embedding=embedding)
         require_positive(dt=dt)
         self.pred_len, self.dt = int(pred_len), float(dt)
         self.scaler = NodeFeatureScaler(
-            in_features=node_features, static_features=static_features, feature_scale=feature_scale
+            in_features=node_features, static_features=static_features, feature_scale=feature_scale,
+            read_heading=read_heading,
         )
         self.enc_embed = nn.Sequential(nn.Linear(self.scaler.out_features, embedding), nn.ReLU())
         self.encoder = nn.LSTMCell(embedding, hidden)
