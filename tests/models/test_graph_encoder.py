@@ -210,3 +210,15 @@ def test_read_heading_false_leaves_the_heading_out():
     assert torch.equal(without(turned, mask, static), cut) and not torch.equal(with_heading(turned, mask, static), full)
     with pytest.raises(ConfigError, match="read_heading=false needs a heading feature"):
         NodeFeatureScaler(in_features=4, feature_scale=(1.0,) * 4, read_heading=False)
+
+
+def test_without_neighbours_every_trainable_parameter_gets_a_gradient(scene):
+    """DDP refuses parameters that never reach the loss: without neighbours the attention's own weights are frozen,
+    and every parameter left trainable gets a gradient."""
+    batch = Batch.from_data_list([scene(n_nodes=4, obs_len=5, generator=torch.Generator().manual_seed(3))])
+    enc = GraphEncoder(in_features=9, static_features=8, out_features=8, heads=2, relative=True, neighbours=False)
+    enc(**_fields(batch)).square().sum().backward()
+    frozen = sorted(n for n, p in enc.named_parameters() if not p.requires_grad)
+    assert frozen == ["conv.att", "conv.lin_edge.weight", "conv.lin_r.bias", "conv.lin_r.weight", "raw_bandwidth"]
+    assert all(p.grad is not None for p in enc.parameters() if p.requires_grad)
+    assert all(p.requires_grad for p in GraphEncoder(in_features=9, out_features=8, heads=2).parameters())

@@ -230,6 +230,12 @@ class GraphEncoder(nn.Module):
             dropout=dropout,
         )
         self.out_features = out_features
+        if not self.neighbours:
+            # One edge per node: the attention (lin_r, att, lin_edge, the bandwidth) never reaches the output.
+            # Frozen, not removed, so the layer is built (and seeded) as with neighbours; without gradients it
+            # is also no unused parameter for DDP.
+            for p in (*self.conv.lin_r.parameters(), self.conv.att, *self.conv.lin_edge.parameters(), self.raw_bandwidth):
+                p.requires_grad_(False)
 
     @property
     def bandwidth(self) -> Tensor:
