@@ -111,7 +111,8 @@ def test_proposed_model_dense_and_edge_list_decoders_agree(impl):
         net.decoder.dense_attention = dense
         pred = net(batch)
         loss = _loss(net, pred, batch)
-        results.append((pred, torch.autograd.grad(loss, [p for p in net.parameters()], allow_unused=True)))
+        trainable = [p for p in net.parameters() if p.requires_grad]  # the encoder's unused attention is frozen
+        results.append((pred, torch.autograd.grad(loss, trainable, allow_unused=True)))
     (p1, g1), (p2, g2) = results
     torch.testing.assert_close(p1.mean, p2.mean, atol=1e-10, rtol=1e-10)
     torch.testing.assert_close(p1.cov, p2.cov, atol=1e-10, rtol=1e-10)
