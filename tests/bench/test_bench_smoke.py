@@ -51,7 +51,7 @@ def test_bench_model_quick(tmp_path, capsys):
     expected = {f"{e}/{d}/{y}" for e, d, y in bench_model.COMBOS} | set(bench_model.BASELINES)
     assert set(rows) == expected and len(bench_model.COMBOS) == 8
     for name, row in rows.items():
-        _positive_finite(row, ("latency_ms", "latency_p90_ms"))
+        _positive_finite(row, ("latency_ms", "latency_p90_ms", "batched_ms_per_scene"))
         if row["kind"] in ("cv", "ca"):
             assert row["params"] == 0 and "train_samples_per_s" not in row
         else:

@@ -58,6 +58,25 @@ def test_decoder_init_and_matrices():
     assert GraphControlDecoder(control_dim=5, hidden=8, heads=2).matrices()["B3"].shape == (5, 16)
 
 
+def test_process_noise_is_the_lower_triangular_factor_of_the_noise_head():
+    """Q = L L^T + q I with L's 10 entries from the noise head, row by row, softplus on the diagonal."""
+    torch.manual_seed(0)
+    dec = NoGraphControlDecoder(control_dim=3, hidden=8).double()
+    with torch.no_grad():
+        dec.noise.weight.normal_()
+    u = torch.randn(7, 3, dtype=torch.float64)
+    raw = dec.noise(u)
+    L = torch.zeros(7, 4, 4, dtype=torch.float64)
+    k = 0
+    for i in range(4):
+        for j in range(i + 1):
+            L[:, i, j] = torch.nn.functional.softplus(raw[:, k]) if i == j else raw[:, k]
+            k += 1
+    expected = L @ L.mT + dec.q_floor * torch.eye(4, dtype=torch.float64)
+    # (the softplus of a strided column may differ from the vectorised one in the last bit)
+    torch.testing.assert_close(dec.process_noise(u), expected, rtol=1e-14, atol=1e-15)
+
+
 def test_graph_decoder_uses_only_given_edges():
     """Agents of separate graph components do not influence each other; the nograph decoder is per agent."""
     torch.manual_seed(0)

@@ -12,7 +12,9 @@ synthetic batch of 128 samples x 11 agents built with
   clipping (5, as ``conf/trainer``) + Adam step, median step time of 3 steps
   after one warm-up step (the memory step);
 - inference latency of one scene (one sample of 11 agents, eval mode,
-  ``torch.no_grad``), median ms;
+  ``torch.no_grad``), median ms; and the inference cost per scene when 64
+  scenes are predicted in one batch (the median batch time / 64), the
+  serving cost of a test split or of many scenes at once;
 - memory of a training step, two ways: (a) *saved for backward*: the distinct
   tensor storages autograd keeps between forward and backward (counted with
   ``torch.autograd.graph.saved_tensors_hooks``; parameters and inputs
@@ -91,6 +93,9 @@ class Sizes:
     train_budget_s: float = 15.0
     latency_warmup: int = 3
     latency_reps: int = 15
+    #: Scenes in one batch for the batched inference cost per scene.
+    inference_batch: int = 64
+    inference_reps: int = 5
     scan_batch: int = 1408
     scan_d_inner: int = 256
     scan_len: int = 15
@@ -112,6 +117,7 @@ COMPILED: tuple[dict, ...] = ({"model": "proposed", "encoder": "mixed", "decoder
 
 FULL = Sizes()
 QUICK = Sizes(batch_samples=4, nodes=3, train_warmup=1, train_steps=1, latency_warmup=1, latency_reps=2,
+              inference_batch=3, inference_reps=1,
               scan_batch=64, scan_d_inner=32, scan_reps=1, isolate=False,
               overrides=("data.obs_len=4", "data.pred_len=3", "encoder.hidden=16", "model.control_dim=8"), threads=1)
 
@@ -265,16 +271,21 @@ def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None
                             seed=2).to(device)
     net.eval()
 
-    def infer() -> None:
+    def infer(inputs) -> None:
         with torch.no_grad():
-            pred = net(scene)
+            pred = net(inputs)
         if not torch.isfinite(pred.mean).all():
             raise RuntimeError(f"{row['model']}: non-finite prediction on the synthetic scene")
         sync()
 
-    lat_s, lats = median_time(infer, reps=sizes.latency_reps, warmup=sizes.latency_warmup)
+    lat_s, lats = median_time(lambda: infer(scene), reps=sizes.latency_reps, warmup=sizes.latency_warmup)
     row["latency_ms"] = 1e3 * lat_s
     row["latency_p90_ms"] = 1e3 * statistics.quantiles(lats, n=10)[-1] if len(lats) >= 2 else 1e3 * lat_s
+    scenes = highway_batch(samples=sizes.inference_batch, nodes=sizes.nodes, obs_len=obs_len, pred_len=pred_len,
+                           dt=dt, seed=3).to(device)
+    batch_s, _ = median_time(lambda: infer(scenes), reps=sizes.inference_reps, warmup=1)
+    row["inference_batch"] = sizes.inference_batch
+    row["batched_ms_per_scene"] = 1e3 * batch_s / sizes.inference_batch
     row["torch_threads"] = torch.get_num_threads()
     return row
 
@@ -333,6 +344,7 @@ MODEL_COLUMNS = (
     Column("train_spread", "max/min", ".2f"),
     Column("latency_ms", "latency ms/scene", ".2f"),
     Column("latency_p90_ms", "p90 ms", ".2f"),
+    Column("batched_ms_per_scene", "batched ms/scene", ".2f"),
     Column("saved_for_backward_mib", "saved for bwd MiB", ",.0f"),
     Column("train_peak_mib", "train peak MiB", ",.0f"),
 )
@@ -364,7 +376,8 @@ def _run(*, data: str, combos, baselines, sizes: Sizes, log) -> dict:
         row = _bench_isolated({**spec, "data": data}, sizes) if sizes.isolate else bench_one(data=data, sizes=sizes, **spec)
         rows.append(row)
         train = f"{row['train_samples_per_s']:.1f} train samples/s, " if "train_samples_per_s" in row else ""
-        log(f"  {row['model']}: {train}{row['latency_ms']:.2f} ms/scene")
+        log(f"  {row['model']}: {train}{row['latency_ms']:.2f} ms/scene, "
+            f"{row['batched_ms_per_scene']:.2f} ms/scene batched")
     scan = bench_scan(sizes)
     compiled = []
     for spec in COMPILED if sizes.compile else ():
@@ -386,13 +399,14 @@ def report(result: dict) -> str:
         result["models"], MODEL_COLUMNS,
         title=(f"Model cost, data={result['data']} shapes (T_obs {result['models'][0]['obs_len']}, T_pred "
                f"{result['models'][0]['pred_len']}); training batch {s['batch_samples']} samples x {s['nodes']} "
-               f"agents; latency: one scene of {s['nodes']} agents"),
+               f"agents; latency: one scene of {s['nodes']} agents; batched: {s['inference_batch']} scenes in one "
+               "batch"),
         notes=("train: forward + the model's loss after warm-up (Gaussian NLL; mixture NLL for MTP-GO, "
                "winner-takes-all for mmTransformer, the ELBO for Trajectron++, MSE for point predictors) "
                "+ backward + clip 5 + Adam, median of "
                f"{n_steps} steps after {s['train_warmup']} warm-up; latency: eval, no_grad, median of "
-               f"{s['latency_reps']}; max/min: slowest over fastest timed step (far above 1: the machine was "
-               "busy); CV/CA train nothing.",
+               f"{s['latency_reps']}; batched: median batch time of {s['inference_reps']} over the scenes; max/min: "
+               "slowest over fastest timed step (far above 1: the machine was busy); CV/CA train nothing.",
                "saved for bwd: distinct tensor storages autograd keeps for the backward (saved_tensors_hooks; "
                "parameters and inputs excluded) = activation memory, allocator-independent; '-' for Koopman "
                "(torch.func.jacrev refuses the hooks).",

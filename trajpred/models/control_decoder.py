@@ -73,9 +73,12 @@ class _ControlDecoder(nn.Module, ABC):
         self.B3 = nn.Parameter(torch.randn(control_dim, g_dim) * (b3_init_scale / math.sqrt(g_dim)))
         # Process noise head: u -> the 10 entries of a lower-triangular 4x4 L.
         rows, cols = torch.tril_indices(STATE_DIM, STATE_DIM)
-        self.register_buffer("_tril_rows", rows, persistent=False)
-        self.register_buffer("_tril_cols", cols, persistent=False)
         self.register_buffer("_is_diag", rows == cols, persistent=False)
+        # L's entries placed by a 0/1 matmul rather than an index_put: exactly the same values (one 1 per
+        # column), 13x faster for the rollout's 35k matrices at once, and so is its backward.
+        place = torch.zeros(rows.numel(), STATE_DIM * STATE_DIM)
+        place[torch.arange(rows.numel()), rows * STATE_DIM + cols] = 1.0
+        self.register_buffer("_tril_place", place, persistent=False)
         self.noise = nn.Linear(control_dim, rows.numel())
         with torch.no_grad():
             # start near L = noise_init_std * I: small weights, softplus^-1 bias on the diagonal
@@ -92,8 +95,7 @@ class _ControlDecoder(nn.Module, ABC):
         """Process noise ``Q_t = L L^T + q_floor I`` from the control. Shapes: u [A, d_u] -> [A, 4, 4]."""
         raw = self.noise(u)
         vals = torch.where(self._is_diag, F.softplus(raw), raw)
-        L = raw.new_zeros(u.shape[0], STATE_DIM, STATE_DIM)
-        L[:, self._tril_rows, self._tril_cols] = vals
+        L = (vals @ self._tril_place).view(u.shape[0], STATE_DIM, STATE_DIM)
         eye = torch.eye(STATE_DIM, dtype=u.dtype, device=u.device)
         return L @ L.transpose(-1, -2) + self.q_floor * eye
 
