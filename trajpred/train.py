@@ -28,13 +28,14 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from trajpred import REPO_ROOT
-from trajpred.errors import TrajpredError, user_error
+from trajpred.errors import ConfigError, TrajpredError, user_error
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
 from trajpred.text_table import aligned
 from trajpred.ownership import exclusive
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
+from trajpred.runs.load import load_checkpoint_state
 from trajpred.runs.record import RunRecord
 
 #: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
@@ -80,7 +81,8 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint, FitOffline()],
                           default_root_dir=str(run_dir))
     if system.trainable:
-        trainer.fit(system, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
+        resume = resume_checkpoint(cfg.ckpt_path, system)
+        trainer.fit(system, datamodule=datamodule, ckpt_path=resume, weights_only=True)
         best = own_checkpoint(checkpoint.best_model_path, run_dir / "checkpoints")
         trainer.test(system, datamodule=datamodule, ckpt_path=best, weights_only=True)
         score = checkpoint.best_model_score
@@ -93,6 +95,38 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
         trainer.test(system, datamodule=datamodule)
         best_val = None
     return dict(system.test_results), best_val
+
+
+def resume_checkpoint(path: str | None, system: torch.nn.Module) -> str | None:
+    """``ckpt_path``, checked before Lightning resumes from it.
+
+    It must be a file that loads without running code from it (``weights_only``)
+    and holds a Lightning checkpoint of this configuration's weights (the same
+    parameter names and shapes), so a wrong file stops with its name and what
+    differs, not a traceback from deep inside ``fit``. Raises ConfigError.
+    """
+    if path is None:
+        return None
+    file = Path(str(path)).expanduser()
+    if not file.is_file():
+        raise ConfigError(f"ckpt_path={path}: no such file (expected a checkpoint, e.g. <run dir>/checkpoints/last.ckpt)")
+    try:
+        state = load_checkpoint_state(file)
+    except TrajpredError as err:
+        raise ConfigError(f"ckpt_path={path}: {err}") from None
+    weights = state.get("state_dict")
+    if not isinstance(weights, dict) or "optimizer_states" not in state:
+        raise ConfigError(f"ckpt_path={path}: not a Lightning training checkpoint (no state_dict and optimizer "
+                          "states to resume from)")
+    ours = system.state_dict()
+    differ = sorted(set(ours) ^ set(weights)) or [k for k in ours if tuple(ours[k].shape) != tuple(weights[k].shape)]
+    if differ:
+        key = differ[0]
+        got = tuple(weights[key].shape) if key in weights else "missing"
+        want = tuple(ours[key].shape) if key in ours else "not in this model"
+        raise ConfigError(f"ckpt_path={path}: its weights are not this configuration's ({len(differ)} differ; first "
+                          f"{key}: checkpoint {got}, this model {want}); resume with the settings it was trained with")
+    return str(file)
 
 
 def own_checkpoint(path: str | None, checkpoints: Path) -> str | None:

@@ -106,6 +106,56 @@ def test_resume_from_checkpoint(tmp_path):
     assert json.loads((tmp_path / "b" / "metrics.json").read_text())["status"] == "ok"
 
 
+class Wide(Zero):
+    """Zero with one more parameter: another configuration's weights."""
+
+    def __init__(self) -> None:
+        super().__init__(1.0)
+        self.v = nn.Parameter(torch.ones(3))
+
+
+def test_resume_checkpoint_is_checked_before_fit(tmp_path):
+    from trajpred.train import resume_checkpoint
+
+    system = PredictionSystem(model=Zero(1.0))
+    fit = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                    enable_model_summary=False, accelerator="cpu", default_root_dir=str(tmp_path))
+    fit.fit(system, train_dataloaders=DataLoader(samples(), batch_size=2))
+    good = tmp_path / "last.ckpt"
+    fit.save_checkpoint(good)
+    assert resume_checkpoint(None, system) is None
+    assert resume_checkpoint(str(good), system) == str(good)
+    with pytest.raises(ConfigError, match=r"ckpt_path=.*nope.ckpt: no such file"):
+        resume_checkpoint(str(tmp_path / "nope.ckpt"), system)
+    text = tmp_path / "notes.txt"
+    text.write_text("not a checkpoint")
+    with pytest.raises(ConfigError, match=r"ckpt_path=.*notes.txt: .*cannot read the checkpoint"):
+        resume_checkpoint(str(text), system)
+    weights_only = tmp_path / "weights.ckpt"
+    fit.save_checkpoint(weights_only, weights_only=True)
+    with pytest.raises(ConfigError, match="not a Lightning training checkpoint"):
+        resume_checkpoint(str(weights_only), system)
+    with pytest.raises(ConfigError, match=r"not this configuration's \(1 differ; first model.v: checkpoint missing"):
+        resume_checkpoint(str(good), PredictionSystem(model=Wide()))
+    # a pickle that would run code on load is refused, and nothing runs
+    evil = tmp_path / "evil.ckpt"
+    marker = tmp_path / "ran"
+    torch.save({"state_dict": {}, "optimizer_states": [], "x": Boom(str(marker))}, evil)
+    with pytest.raises(ConfigError, match="cannot read the checkpoint"):
+        resume_checkpoint(str(evil), system)
+    assert not marker.exists()
+
+
+class Boom:
+    """Unpickling it would create a file (what a malicious checkpoint could do)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (Path.touch, (Path(self.path),))
+
+
 def test_samples_are_scored_by_their_kernel_density_not_by_cov():
     from trajpred.distributions import kde_nll_2d
 

@@ -17,3 +17,29 @@ def test_positive_and_non_negative():
     for fn, bad in ((require_positive, 0.0), (require_positive, float("nan")), (require_non_negative, -1e-9)):
         with pytest.raises(ConfigError, match="model.x="):
             fn(ok=1.0, x=bad)
+
+
+@pytest.mark.parametrize("override, named", [
+    ("model.control_dim=0", "model.control_dim=0"),
+    ("model.context_dim=-1", "model.context_dim=-1"),
+    ("encoder.hidden=0", "encoder.hidden=0"),
+    ("encoder.d_state=-2", "encoder.d_state=-2"),
+    ("encoder.n_layers=0", "encoder.n_layers=0"),
+    ("+decoder.hidden=0", "decoder.hidden=0"),
+])
+def test_the_proposed_model_names_its_bad_setting(override, named):
+    """A bad size stops with the setting's own key (its config group), not a tensor error deep in a layer."""
+    from hydra.utils import instantiate
+
+    from trajpred.bench.model import compose_model_config
+    from trajpred.errors import user_error
+
+    cfg = compose_model_config(data="sim_highway", overrides=(override,))
+    with pytest.raises(Exception) as caught:
+        instantiate(cfg.model)
+    assert str(user_error(caught.value)).startswith(named)
+
+
+def test_group_names_the_key():
+    with pytest.raises(ConfigError, match=r"^encoder.heads=0: expected a positive integer"):
+        require_positive_int(group="encoder", hidden=32, heads=0)

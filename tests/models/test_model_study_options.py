@@ -378,7 +378,7 @@ def test_context_model_is_translation_invariant(scene_batch):
 def test_context_dim_errors():
     from trajpred.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="model.context_dim must be >= 0, got -1"):
+    with pytest.raises(ConfigError, match="model.context_dim=-1: expected a number >= 0"):
         _context_model(-1)
     decoder = NoGraphControlDecoder(control_dim=4, hidden=8, context_dim=3)
     s, u = torch.zeros(2, 4), torch.zeros(2, 4)

@@ -33,6 +33,7 @@ from torch_geometric.nn import GATv2Conv
 
 from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
+from trajpred.models.arguments import require_positive_int
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus
 
@@ -192,6 +193,7 @@ class NoGraphControlDecoder(_ControlDecoder):
         stable: bool = False,
         context_dim: int = 0,
     ) -> None:
+        require_positive_int(group="decoder", hidden=hidden)
         super().__init__(
             stable=stable,
             context_dim=context_dim,
@@ -253,6 +255,7 @@ class GraphControlDecoder(_ControlDecoder):
         dense_attention: bool = True,
         context_dim: int = 0,
     ) -> None:
+        require_positive_int(group="decoder", hidden=hidden, heads=heads)
         if hidden % heads:
             raise ConfigError(f"decoder: hidden={hidden} must be divisible by heads={heads}")
         super().__init__(

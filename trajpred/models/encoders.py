@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from torch import Tensor, nn
 
+from trajpred.models.arguments import require_positive_int
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.graph_encoder import GraphEncoder
 from trajpred.models.mamba import MambaStack
@@ -140,6 +141,8 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         neighbours: bool = True,
         read_heading: bool = True,
     ) -> None:
+        require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
+                             d_conv=d_conv, expand=expand)
         super().__init__(
             in_features=in_features,
             out_features=out_features,
@@ -211,6 +214,8 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         neighbours: bool = True,
         read_heading: bool = True,
     ) -> None:
+        require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
+                             d_conv=d_conv, expand=expand)
         super().__init__(
             in_features=in_features,
             out_features=out_features,

@@ -14,6 +14,7 @@ from torch import Tensor, nn
 
 from trajpred.contract import STATE_DIM, TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
+from trajpred.models.arguments import require_non_negative, require_positive, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import covariance_rollout, position_covariance
 from trajpred.contract import Prediction
@@ -96,8 +97,9 @@ class ProposedModel(TrajectoryModel):
         context_dim: int = 0,
     ) -> None:
         super().__init__()
-        if pred_len < 1 or dt <= 0 or p0 <= 0:
-            raise ValueError(f"pred_len ({pred_len}) >= 1, dt ({dt}) > 0 and p0 ({p0}) > 0 are required")
+        require_positive_int(pred_len=pred_len, control_dim=control_dim)
+        require_positive(dt=dt, p0=p0)
+        require_non_negative(context_dim=context_dim)
         self.context_dim = int(context_dim)  # the decoder checks it
         self.encoder = encoder(in_features=node_features, static_features=static_features,
                                out_features=control_dim + self.context_dim)

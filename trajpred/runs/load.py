@@ -179,7 +179,8 @@ def _instantiate(config, **kwargs):
         raise
 
 
-def _load_state(path: Path) -> dict:
+def load_checkpoint_state(path: Path) -> dict:
+    """A checkpoint's dict, read without running code from the file (``weights_only``); TrajpredError if not."""
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
@@ -231,7 +232,7 @@ def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_di
     # a run from before the optimizer/scheduler groups names its learning rate the old way
     system_cfg = OmegaConf.create(upgrade_system(OmegaConf.to_container(cfg.system, resolve=True)))
     system = _instantiate(system_cfg, model=_instantiate(cfg.model))
-    state = _load_state(ckpt)
+    state = load_checkpoint_state(ckpt)
     if not isinstance(state.get("state_dict"), dict):
         raise TrajpredError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
     where = f"{ckpt}: weights do not fit the model built from {run_dir / 'config.yaml'}"
