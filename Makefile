@@ -42,14 +42,18 @@ test: install
 test-slow: install
 	$(PYTHON) -m pytest -q -m slow
 
+# Each benchmark writes its JSON to $(BENCH_OUT); `make bench` ends with the goals table read from them.
+BENCH_OUT ?= $(OUT)/bench
+
 bench: bench-data bench-model
+	$(PYTHON) -m trajpred.bench.goals --data $(BENCH_OUT)/data.json --model $(BENCH_OUT)/model.json --threads $(BENCH_OUT)/threads.json
 
 bench-data: install
-	$(PYTHON) -m trajpred.bench.data
+	$(PYTHON) -m trajpred.bench.data --out $(BENCH_OUT)/data.json
 
 bench-model: install
-	$(PYTHON) -m trajpred.bench.model
-	$(PYTHON) -m trajpred.bench.threads
+	$(PYTHON) -m trajpred.bench.model --out $(BENCH_OUT)/model.json
+	$(PYTHON) -m trajpred.bench.threads --out $(BENCH_OUT)/threads.json
 
 table1: install
 	$(PYTHON) -m trajpred.sweep table1 --datasets $(DATASETS) --seeds $(SEEDS) --preset $(PRESET) --out $(OUT)/table1 $(LAUNCHER_FLAG) $(OVERRIDES)

@@ -71,10 +71,11 @@ def test_bench_model_quick(tmp_path, capsys):
 
 
 @pytest.mark.slow  # 8 fresh interpreters, about a minute on 2 cores
-def test_bench_threads_quick_measures_quiet_and_loaded(capsys):
+def test_bench_threads_quick_measures_quiet_and_loaded(capsys, tmp_path):
     from trajpred.bench import threads as bench_threads
 
-    result = bench_threads.main(["--quick"])
+    result = bench_threads.main(["--quick", "--out", str(tmp_path / "threads.json")])
+    assert json.loads((tmp_path / "threads.json").read_text())["rows"] == result["rows"]
     rows = result["rows"]
     assert {r["load"] for r in rows} == {"quiet", "loaded"}
     assert {r["policy"] for r in rows} == {label for label, _ in bench_threads.POLICIES}

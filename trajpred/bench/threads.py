@@ -22,8 +22,10 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from trajpred import REPO_ROOT
+from trajpred.atomic import write_json_atomic
 from trajpred.bench import machine_info, machine_line
 
 #: The child imports torch before trajpred, so the wait policy it gets is exactly the one given.
@@ -107,11 +109,16 @@ def report(result: dict) -> str:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(prog="python -m trajpred.bench.threads", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small model, one step (smoke test)")
+    parser.add_argument("--out", type=Path, help="also write the results as JSON (atomically)")
     args = parser.parse_args(argv)
-    print(machine_line(machine_info()))
-    result = run(quick=args.quick)
+    info = machine_info()
+    print(machine_line(info))
+    result = {"machine": info, **run(quick=args.quick)}
     print()
     print(report(result), flush=True)
+    if args.out:
+        write_json_atomic(args.out, result)
+        print(f"wrote {args.out}")
     return result
 
 
