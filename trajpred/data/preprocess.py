@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from trajpred.contract import NODE_FEATURES
 from trajpred.data.protocol import Protocol, known_scene_centre
 from trajpred.data.recording import AGENT_CLASSES, Recording
 from trajpred.errors import DataError
@@ -238,47 +239,62 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
     present = node_valid[:, :, None] & (fr >= first[safe]) & (fr <= last[safe])
     rows = np.where(present, start[safe] + fr - first[safe], 0)
 
-    p = pos[rows]  # [S, N, L, 2]
-    v = tr[["vx", "vy"]].to_numpy(np.float64)[rows]
-    a = tr[["ax", "ay"]].to_numpy(np.float64)[rows]
-    heading = tr["heading"].to_numpy(np.float64)[rows]
+    # Features only at the node steps that are present (about half of the slots): the rest stay 0. The
+    # transcendental ones are computed once per track row and gathered: a row appears in many windows.
+    flat = np.flatnonzero(present)  # index of each present (sample, node, step) in present.ravel()
+    sample_of = flat // (present.shape[1] * present.shape[2])
+    r = rows.reshape(-1)[flat]
+    p = pos[r]  # [P, 2]
+    v = tr[["vx", "vy"]].to_numpy(np.float64)[r]
+    a = tr[["ax", "ay"]].to_numpy(np.float64)[r]
+    heading_col = tr["heading"].to_numpy(np.float64)
+    sin_h, cos_h = np.sin(heading_col), np.cos(heading_col)
 
     if rec.source == "highd":
         origin = pos[start[target] + f0 - first[target]]
         flip = np.where((direction[target] == 1)[:, None], [[-1.0, 1.0]], [[1.0, -1.0]])
-        lane_y = tr["y"].to_numpy(np.float64)[rows]
+        lane_y = tr["y"].to_numpy(np.float64)
+        row_direction = direction[track_col]
         ctx0 = np.zeros_like(lane_y)
         ctx1 = np.zeros_like(lane_y)
         for d, markings in ((1, rec.upper_lane_markings), (2, rec.lower_lane_markings)):
             if markings is None or len(markings) < 2:
                 raise DataError(f"{rec.path}: highD recording needs at least two lane markings per carriageway")
-            on = present & (direction[safe] == d)
+            on = row_direction == d
             in_lane, across = _lane_context(lane_y[on], np.asarray(markings, dtype=np.float64))
             ctx0[on], ctx1[on] = in_lane, across
-        ctx0 *= flip[:, None, None, 1]
-        ctx1 *= flip[:, None, None, 1]
-    elif rec.source == "eth_ucy":
-        # No map: each scene is framed on its agents' mean last observed position.
-        last_obs = np.where(present[:, :, protocol.obs_len - 1, None], p[:, :, protocol.obs_len - 1], 0.0)
-        origin = last_obs.sum(axis=1) / present[:, :, protocol.obs_len - 1].sum(axis=1, keepdims=True)
-        flip = np.ones((len(target), 2))
-        ctx0 = np.zeros(p.shape[:-1])
-        ctx1 = np.zeros(p.shape[:-1])
+        f = flip[sample_of]
+        ctx0 = ctx0[r] * f[:, 1]
+        ctx1 = ctx1[r] * f[:, 1]
+        p = (p - origin[sample_of]) * f
+        v = v * f
+        a = a * f
+        # arctan2(sin h * fy, cos h * fx) for the two flips a target's direction gives
+        upper = np.arctan2(sin_h * 1.0, cos_h * -1.0)[r]
+        lower = np.arctan2(sin_h * -1.0, cos_h * 1.0)[r]
+        heading = np.where(f[:, 0] == -1.0, upper, lower)
     else:
-        centre = scene_centre(rec, protocol)
-        origin = np.broadcast_to(centre, (len(target), 2)).copy()
+        # No flip (x 1 is exact, so it is left out): the heading only wrapped to (-pi, pi], as on highD.
+        if rec.source == "eth_ucy":
+            # No map: each scene is framed on its agents' mean last observed position.
+            seen = present[:, :, protocol.obs_len - 1]
+            last_obs = np.where(seen[..., None], pos[rows[:, :, protocol.obs_len - 1]], 0.0)
+            origin = last_obs.sum(axis=1) / seen.sum(axis=1, keepdims=True)
+            ctx0 = ctx1 = np.zeros(len(r))
+        else:
+            centre = scene_centre(rec, protocol)
+            origin = np.broadcast_to(centre, (len(target), 2)).copy()
+            rel = pos - centre
+            ctx0 = np.linalg.norm(rel, axis=-1)[r]
+            ctx1 = np.arctan2(rel[:, 1], rel[:, 0])[r]
         flip = np.ones((len(target), 2))
-        rel = p - centre
-        ctx0 = np.linalg.norm(rel, axis=-1)
-        ctx1 = np.arctan2(rel[..., 1], rel[..., 0])
-
-    f = flip[:, None, None, :]
-    p = (p - origin[:, None, None, :]) * f
-    v = v * f
-    a = a * f
-    heading = np.arctan2(np.sin(heading) * f[..., 1], np.cos(heading) * f[..., 0])
-    feat = np.concatenate([p, v, a, heading[..., None], ctx0[..., None], ctx1[..., None]], axis=-1)
-    feat = np.where(present[..., None], feat, 0.0).astype(np.float32)
+        p = p - origin[sample_of]
+        heading = np.arctan2(sin_h, cos_h)[r]
+    values = np.empty((len(flat), len(NODE_FEATURES)), np.float32)  # float64 -> float32 on assignment
+    for i, column in enumerate((p[:, 0], p[:, 1], v[:, 0], v[:, 1], a[:, 0], a[:, 1], heading, ctx0, ctx1)):
+        values[:, i] = column
+    feat = np.zeros((*present.shape, len(NODE_FEATURES)), np.float32)
+    feat.reshape(-1, len(NODE_FEATURES))[flat] = values
 
     cls_index = {c: i for i, c in enumerate(AGENT_CLASSES)}
     cls = agents["cls"].map(cls_index).to_numpy(np.int64)

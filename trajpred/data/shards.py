@@ -76,28 +76,32 @@ def inputs_hash(raw_dir: Path, recordings: Sequence[str], protocol: Protocol) ->
     return h.hexdigest()
 
 
-def pack(arrays: dict[str, np.ndarray], obs_len: int) -> dict[str, np.ndarray]:
+def pack(arrays: dict[str, np.ndarray], obs_len: int, samples: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Drop empty node slots and flatten nodes; ``node_ptr`` delimits samples.
+
+    ``samples`` [S] bool keeps only those samples (one split of a recording),
+    in order; None keeps all. Each output is one gather from the recording's
+    arrays (no intermediate copy of ``feat`` per split).
 
     Returns arrays (saved as tensors): ``x`` [sum N, T_obs, 9], ``obs_mask``
     [sum N, T_obs], ``y`` [sum N, T_pred, 6], ``fut_mask`` [sum N, T_pred],
     ``static`` [sum N, 8], ``node_ptr`` [S + 1], ``origin``/``flip`` [S, 2],
     ``meta`` [S, 3].
     """
-    valid = arrays["node_valid"]
-    feat = arrays["feat"][valid]
-    present = arrays["present"][valid]
-    ptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
+    keep = np.ones(len(arrays["node_valid"]), dtype=bool) if samples is None else samples
+    valid = arrays["node_valid"] & keep[:, None]
+    feat, present = arrays["feat"], arrays["present"]
+    ptr = np.concatenate([[0], np.cumsum(valid[keep].sum(axis=1))])
     return {
-        "x": np.ascontiguousarray(feat[:, :obs_len]),
-        "obs_mask": np.ascontiguousarray(present[:, :obs_len]),
-        "y": np.ascontiguousarray(feat[:, obs_len:, :6]),
-        "fut_mask": np.ascontiguousarray(present[:, obs_len:]),
+        "x": np.ascontiguousarray(feat[:, :, :obs_len][valid]),
+        "obs_mask": np.ascontiguousarray(present[:, :, :obs_len][valid]),
+        "y": np.ascontiguousarray(feat[:, :, obs_len:, :6][valid]),
+        "fut_mask": np.ascontiguousarray(present[:, :, obs_len:][valid]),
         "static": arrays["static"][valid],
         "node_ptr": ptr.astype(np.int64),
-        "origin": arrays["origin"],
-        "flip": arrays["flip"],
-        "meta": arrays["meta"],
+        "origin": arrays["origin"][keep],
+        "flip": arrays["flip"][keep],
+        "meta": arrays["meta"][keep],
     }
 
 
@@ -125,8 +129,7 @@ def _process_one(args: tuple[Callable, str, int, Protocol]) -> dict[str, dict[st
     # Packing here, in the worker, keeps the serial part of a build to concatenation and saving.
     read, name, index, protocol = args
     arrays = preprocess_recording(read(name), protocol, index=index)
-    return {split: pack({k: v[arrays["split"] == code] for k, v in arrays.items()}, protocol.obs_len)
-            for code, split in enumerate(SPLITS)}
+    return {split: pack(arrays, protocol.obs_len, samples=arrays["split"] == code) for code, split in enumerate(SPLITS)}
 
 
 def read_manifest(out_dir: Path) -> dict | None:
