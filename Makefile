@@ -43,6 +43,7 @@ test-slow: install
 	$(PYTHON) -m pytest -q -m slow
 
 # Each benchmark writes its JSON to $(BENCH_OUT); `make bench` ends with the goals table read from them.
+# The model costs are measured as the throughput goals are stated: one thread, sim_highway shapes.
 BENCH_OUT ?= $(OUT)/bench
 
 bench: bench-data bench-model
@@ -52,7 +53,7 @@ bench-data: install
 	$(PYTHON) -m trajpred.bench.data --out $(BENCH_OUT)/data.json
 
 bench-model: install
-	$(PYTHON) -m trajpred.bench.model --out $(BENCH_OUT)/model.json
+	$(PYTHON) -m trajpred.bench.model --threads 1 --data sim_highway --out $(BENCH_OUT)/model.json
 	$(PYTHON) -m trajpred.bench.threads --out $(BENCH_OUT)/threads.json
 
 table1: install

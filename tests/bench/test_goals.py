@@ -10,7 +10,8 @@ from trajpred.bench import goals
 
 def model_result(**h8):
     row = {"model": goals.H8, "train_samples_per_s": 100.0, "batch_samples": 128, "nodes": 11,
-           "batched_ms_per_scene": 1.9, "inference_batch": 64, "latency_ms": 28.0, **h8}
+           "batched_ms_per_scene": 1.9, "inference_batch": 64, "latency_ms": 28.0, "torch_threads": 1,
+           **h8}
     return {"machine": {"load_avg_1_5_15": [0.5, 0.4, 0.3]},
             "models": [row, {"model": goals.SEQ2SEQ, "train_samples_per_s": 250.0}]}
 

@@ -59,13 +59,14 @@ def _training_ratio(result: dict) -> tuple[float, str]:
     h8, s2s = _model_row(result, H8), _model_row(result, SEQ2SEQ)
     return (h8["train_samples_per_s"] / s2s["train_samples_per_s"],
             f"H8 {h8['train_samples_per_s']:.0f} / Seq2Seq {s2s['train_samples_per_s']:.0f} samples/s, "
-            f"batch {h8['batch_samples']} x {h8['nodes']}")
+            f"batch {h8['batch_samples']} x {h8['nodes']}, {h8['torch_threads']} thread(s)")
 
 
 def _inference(result: dict) -> tuple[float, str]:
     h8 = _model_row(result, H8)
     return (h8["batched_ms_per_scene"],
-            f"{h8['inference_batch']} scenes a batch; one scene alone: {h8['latency_ms']:.1f} ms")
+            f"{h8['inference_batch']} scenes a batch, {h8['torch_threads']} thread(s); one scene alone: "
+            f"{h8['latency_ms']:.1f} ms")
 
 
 def _thread_policy(result: dict) -> tuple[float, str]:
