@@ -190,6 +190,60 @@ def _scene_nodes(rec: Recording, protocol: Protocol, factor: int, first: np.ndar
     return nodes, f0, split
 
 
+def _framed_features(rec: Recording, protocol: Protocol, present: np.ndarray, rows: np.ndarray, pos: np.ndarray,
+                     sin_h: np.ndarray, cos_h: np.ndarray, *, target: np.ndarray, start_row: np.ndarray,
+                     direction: np.ndarray, track_col: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``feat`` [S, N, L, 9], ``origin`` and ``flip`` [S, 2] where each sample has a frame of its own (highD: the
+    target's first position and driving direction; ETH/UCY: its agents' mean last observed position).
+
+    Computed only at the present node steps (the rest stay 0); the trigonometric and lane features once per
+    track row, then gathered. ``start_row``: each target's row at its first window frame.
+    """
+    flat = np.flatnonzero(present)  # index of each present (sample, node, step) in present.ravel()
+    sample_of = flat // (present.shape[1] * present.shape[2])
+    r = rows.reshape(-1)[flat]
+    p = pos[r]  # [P, 2]
+    v = rec.tracks[["vx", "vy"]].to_numpy(np.float64)[r]
+    a = rec.tracks[["ax", "ay"]].to_numpy(np.float64)[r]
+    if rec.source == "highd":
+        origin = pos[start_row]
+        flip = np.where((direction[target] == 1)[:, None], [[-1.0, 1.0]], [[1.0, -1.0]])
+        lane_y = rec.tracks["y"].to_numpy(np.float64)
+        row_direction = direction[track_col]
+        ctx0 = np.zeros_like(lane_y)
+        ctx1 = np.zeros_like(lane_y)
+        for d, markings in ((1, rec.upper_lane_markings), (2, rec.lower_lane_markings)):
+            if markings is None or len(markings) < 2:
+                raise DataError(f"{rec.path}: highD recording needs at least two lane markings per carriageway")
+            on = row_direction == d
+            in_lane, across = _lane_context(lane_y[on], np.asarray(markings, dtype=np.float64))
+            ctx0[on], ctx1[on] = in_lane, across
+        f = flip[sample_of]
+        ctx0 = ctx0[r] * f[:, 1]
+        ctx1 = ctx1[r] * f[:, 1]
+        p = (p - origin[sample_of]) * f
+        v = v * f
+        a = a * f
+        # arctan2(sin h * fy, cos h * fx) for the two flips a target's direction gives
+        upper = np.arctan2(sin_h * 1.0, cos_h * -1.0)[r]
+        lower = np.arctan2(sin_h * -1.0, cos_h * 1.0)[r]
+        heading = np.where(f[:, 0] == -1.0, upper, lower)
+    else:  # eth_ucy: no map, so each scene is framed on its agents' mean last observed position; no flip
+        seen = present[:, :, protocol.obs_len - 1]
+        last_obs = np.where(seen[..., None], pos[rows[:, :, protocol.obs_len - 1]], 0.0)
+        origin = last_obs.sum(axis=1) / seen.sum(axis=1, keepdims=True)
+        flip = np.ones((len(target), 2))
+        ctx0 = ctx1 = np.zeros(len(r))
+        p = p - origin[sample_of]
+        heading = np.arctan2(sin_h, cos_h)[r]
+    values = np.empty((len(flat), len(NODE_FEATURES)), np.float32)  # float64 -> float32 on assignment
+    for i, column in enumerate((p[:, 0], p[:, 1], v[:, 0], v[:, 1], a[:, 0], a[:, 1], heading, ctx0, ctx1)):
+        values[:, i] = column
+    feat = np.zeros((*present.shape, len(NODE_FEATURES)), np.float32)
+    feat.reshape(-1, len(NODE_FEATURES))[flat] = values
+    return feat, origin, flip
+
+
 def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) -> dict[str, np.ndarray]:
     """Turn one recording into sample arrays (see module docstring).
 
@@ -239,62 +293,27 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
     present = node_valid[:, :, None] & (fr >= first[safe]) & (fr <= last[safe])
     rows = np.where(present, start[safe] + fr - first[safe], 0)
 
-    # Features only at the node steps that are present (about half of the slots): the rest stay 0. The
-    # transcendental ones are computed once per track row and gathered: a row appears in many windows.
-    flat = np.flatnonzero(present)  # index of each present (sample, node, step) in present.ravel()
-    sample_of = flat // (present.shape[1] * present.shape[2])
-    r = rows.reshape(-1)[flat]
-    p = pos[r]  # [P, 2]
-    v = tr[["vx", "vy"]].to_numpy(np.float64)[r]
-    a = tr[["ax", "ay"]].to_numpy(np.float64)[r]
     heading_col = tr["heading"].to_numpy(np.float64)
     sin_h, cos_h = np.sin(heading_col), np.cos(heading_col)
-
-    if rec.source == "highd":
-        origin = pos[start[target] + f0 - first[target]]
-        flip = np.where((direction[target] == 1)[:, None], [[-1.0, 1.0]], [[1.0, -1.0]])
-        lane_y = tr["y"].to_numpy(np.float64)
-        row_direction = direction[track_col]
-        ctx0 = np.zeros_like(lane_y)
-        ctx1 = np.zeros_like(lane_y)
-        for d, markings in ((1, rec.upper_lane_markings), (2, rec.lower_lane_markings)):
-            if markings is None or len(markings) < 2:
-                raise DataError(f"{rec.path}: highD recording needs at least two lane markings per carriageway")
-            on = row_direction == d
-            in_lane, across = _lane_context(lane_y[on], np.asarray(markings, dtype=np.float64))
-            ctx0[on], ctx1[on] = in_lane, across
-        f = flip[sample_of]
-        ctx0 = ctx0[r] * f[:, 1]
-        ctx1 = ctx1[r] * f[:, 1]
-        p = (p - origin[sample_of]) * f
-        v = v * f
-        a = a * f
-        # arctan2(sin h * fy, cos h * fx) for the two flips a target's direction gives
-        upper = np.arctan2(sin_h * 1.0, cos_h * -1.0)[r]
-        lower = np.arctan2(sin_h * -1.0, cos_h * 1.0)[r]
-        heading = np.where(f[:, 0] == -1.0, upper, lower)
-    else:
-        # No flip (x 1 is exact, so it is left out): the heading only wrapped to (-pi, pi], as on highD.
-        if rec.source == "eth_ucy":
-            # No map: each scene is framed on its agents' mean last observed position.
-            seen = present[:, :, protocol.obs_len - 1]
-            last_obs = np.where(seen[..., None], pos[rows[:, :, protocol.obs_len - 1]], 0.0)
-            origin = last_obs.sum(axis=1) / seen.sum(axis=1, keepdims=True)
-            ctx0 = ctx1 = np.zeros(len(r))
-        else:
-            centre = scene_centre(rec, protocol)
-            origin = np.broadcast_to(centre, (len(target), 2)).copy()
-            rel = pos - centre
-            ctx0 = np.linalg.norm(rel, axis=-1)[r]
-            ctx1 = np.arctan2(rel[:, 1], rel[:, 0])[r]
+    if rec.source not in ("highd", "eth_ucy"):
+        # Every sample in the scene-centre frame, unflipped: each feature is a function of its track row
+        # alone, so one table of them per row (and a zero row for the absent slots) is gathered once.
+        centre = scene_centre(rec, protocol)
+        origin = np.broadcast_to(centre, (len(target), 2)).copy()
         flip = np.ones((len(target), 2))
-        p = p - origin[sample_of]
-        heading = np.arctan2(sin_h, cos_h)[r]
-    values = np.empty((len(flat), len(NODE_FEATURES)), np.float32)  # float64 -> float32 on assignment
-    for i, column in enumerate((p[:, 0], p[:, 1], v[:, 0], v[:, 1], a[:, 0], a[:, 1], heading, ctx0, ctx1)):
-        values[:, i] = column
-    feat = np.zeros((*present.shape, len(NODE_FEATURES)), np.float32)
-    feat.reshape(-1, len(NODE_FEATURES))[flat] = values
+        rel = pos - centre
+        vel, acc = tr[["vx", "vy"]].to_numpy(np.float64), tr[["ax", "ay"]].to_numpy(np.float64)
+        # the heading only wrapped to (-pi, pi], as on highD (its flip here is x 1, which is exact)
+        columns = (rel[:, 0], rel[:, 1], vel[:, 0], vel[:, 1], acc[:, 0], acc[:, 1], np.arctan2(sin_h, cos_h),
+                   np.linalg.norm(rel, axis=-1), np.arctan2(rel[:, 1], rel[:, 0]))
+        table = np.zeros((len(tr) + 1, len(NODE_FEATURES)), np.float32)  # float64 -> float32 on assignment
+        for i, column in enumerate(columns):
+            table[:-1, i] = column
+        feat = table[np.where(present, rows, len(tr))]
+    else:
+        feat, origin, flip = _framed_features(rec, protocol, present, rows, pos, sin_h, cos_h, target=target,
+                                              start_row=start[target] + f0 - first[target], direction=direction,
+                                              track_col=track_col)
 
     cls_index = {c: i for i, c in enumerate(AGENT_CLASSES)}
     cls = agents["cls"].map(cls_index).to_numpy(np.int64)
