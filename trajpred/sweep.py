@@ -132,6 +132,14 @@ def main(argv: list[str] | None = None) -> int:
     scenes = [s for s in (args.scenes or ",".join(SCENES)).split(",") if s]
     if args.table == "ethucy":
         datasets = ["eth_ucy"]
+    # Checked here, before any job starts: a bad name would otherwise fail every job of the multirun.
+    known = sorted(p.stem for p in (REPO_ROOT / "conf" / "data").glob("*.yaml"))
+    for option, values, valid in (("--datasets", datasets, known), ("--scenes", scenes, list(SCENES))):
+        unknown = sorted(set(values) - set(valid))
+        if unknown:
+            parser.error(f"{option}: unknown {', '.join(unknown)}; valid: {', '.join(valid)}")
+    if not all(s.strip().isdigit() for s in args.seeds.split(",") if s) or not args.seeds.strip(", "):
+        parser.error(f"--seeds {args.seeds!r}: expected non-negative integers separated by commas, e.g. 0,1,2")
     # Record keys: an eth_ucy run is recorded under its scene's dataset name.
     keys = [k for d in datasets for k in ([ethucy.dataset_key(s) for s in scenes] if d == "eth_ucy" else [d])]
     seeds = [int(s) for s in args.seeds.split(",") if s]

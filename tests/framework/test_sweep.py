@@ -129,3 +129,20 @@ def test_whole_table2_sweep_end_to_end(raw, tmp_path):
     assert all(row in csv for row in TABLE2_ROWS)
     again = sweep(out, raw, tmp_path / "cache")
     assert "8 runs finished, 0 to run" in again.stdout
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["study", "--datasets", "sim_highway,bogus"], "--datasets: unknown bogus; valid: eth_ucy, highd"),
+    (["ethucy", "--scenes", "eth,mars"], "--scenes: unknown mars; valid: eth, hotel, univ, zara1, zara2"),
+    (["study", "--seeds", "0,a"], "--seeds '0,a': expected non-negative integers"),
+    (["study", "--seeds", "-1"], "--seeds '-1': expected non-negative integers"),
+    (["study", "--rows", "s99"], "--rows: unknown row(s) s99"),
+])
+def test_bad_sweep_arguments_stop_before_any_job(argv, named, tmp_path, capsys):
+    from trajpred.sweep import main
+
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--out", str(tmp_path / "out")])
+    assert stop.value.code == 2
+    assert named in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # nothing was started or written
