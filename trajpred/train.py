@@ -35,7 +35,7 @@ from trajpred.text_table import aligned
 from trajpred.ownership import exclusive
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
-from trajpred.runs.load import load_checkpoint_state
+from trajpred.runs.load import differing_weights, load_checkpoint_state
 from trajpred.runs.record import RunRecord
 
 #: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
@@ -118,12 +118,9 @@ def resume_checkpoint(path: str | None, system: torch.nn.Module) -> str | None:
     if not isinstance(weights, dict) or "optimizer_states" not in state:
         raise ConfigError(f"ckpt_path={path}: not a Lightning training checkpoint (no state_dict and optimizer "
                           "states to resume from)")
-    ours = system.state_dict()
-    differ = sorted(set(ours) ^ set(weights)) or [k for k in ours if tuple(ours[k].shape) != tuple(weights[k].shape)]
+    differ = differing_weights(system.state_dict(), weights)
     if differ:
-        key = differ[0]
-        got = tuple(weights[key].shape) if key in weights else "missing"
-        want = tuple(ours[key].shape) if key in ours else "not in this model"
+        key, got, want = differ[0]
         raise ConfigError(f"ckpt_path={path}: its weights are not this configuration's ({len(differ)} differ; first "
                           f"{key}: checkpoint {got}, this model {want}); resume with the settings it was trained with")
     return str(file)

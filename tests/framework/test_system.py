@@ -198,3 +198,15 @@ def test_a_mixture_is_scored_by_its_density_and_its_most_probable_mode():
     assert system.test_results["ANLL"] == pytest.approx(expect.mean().item(), rel=1e-6)
     assert system.test_results["FNLL"] == pytest.approx(expect[-1].item(), rel=1e-6)
     assert system.test_results["ADE"] == pytest.approx(2.0)  # the most probable mode (at rest)
+
+
+def test_differing_weights_names_absent_keys_before_shapes():
+    from trajpred.runs.load import MISSING, NOT_IN_MODEL, differing_weights
+
+    ours = {"a": torch.zeros(2, 3), "b": torch.zeros(4), "c": torch.zeros(1)}
+    assert differing_weights(ours, {k: v.clone() for k, v in ours.items()}) == []
+    # a shape difference alone
+    assert differing_weights(ours, {**ours, "b": torch.zeros(5)}) == [("b", (5,), (4,))]
+    # names either side lacks come first (sorted), and hide shape differences
+    theirs = {"a": torch.zeros(9), "b": torch.zeros(4), "z": torch.zeros(2)}
+    assert differing_weights(ours, theirs) == [("c", MISSING, (1,)), ("z", (2,), NOT_IN_MODEL)]

@@ -39,7 +39,7 @@ RESULTS = {"data": Path("outputs/bench/data.json"), "model": Path("outputs/bench
 
 @dataclass(frozen=True)
 class Goal:
-    """One goal: the figure ``measure`` reads from the results (None: not measured), and its bound."""
+    """One goal: the figure ``measure`` reads from one benchmark's result, and its bound."""
 
     name: str
     source: str  # which benchmark's result the figure comes from (a key of RESULTS)

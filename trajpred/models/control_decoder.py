@@ -33,7 +33,7 @@ from torch_geometric.nn import GATv2Conv
 
 from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
-from trajpred.models.arguments import require_positive_int
+from trajpred.models.arguments import require_non_negative, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus
 
@@ -61,8 +61,7 @@ class _ControlDecoder(nn.Module, ABC):
     ) -> None:
         super().__init__()
         self.stable = bool(stable)
-        if context_dim < 0:
-            raise ConfigError(f"model.context_dim must be >= 0, got {context_dim}")
+        require_non_negative(context_dim=context_dim)  # set by the model: model.context_dim
         self.context_dim = int(context_dim)
         if q_floor <= 0 or noise_init_std <= 0:
             raise ConfigError(f"decoder: q_floor ({q_floor}) and noise_init_std ({noise_init_std}) must be > 0")

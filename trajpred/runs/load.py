@@ -179,6 +179,19 @@ def _instantiate(config, **kwargs):
         raise
 
 
+#: :func:`differing_weights`' placeholders for a name one side lacks.
+MISSING, NOT_IN_MODEL = "missing", "not in this model"
+
+
+def differing_weights(ours: dict[str, Tensor], theirs: dict[str, Tensor]) -> list[tuple[str, object, object]]:
+    """Where a checkpoint's ``state_dict`` (``theirs``) does not fit a model's (``ours``), as
+    ``(key, checkpoint shape or MISSING, model shape or NOT_IN_MODEL)``: the names either side lacks
+    (sorted), else the keys whose shapes differ (in the model's order); empty when it fits."""
+    keys = sorted(set(ours) ^ set(theirs)) or [k for k in ours if tuple(ours[k].shape) != tuple(theirs[k].shape)]
+    return [(k, tuple(theirs[k].shape) if k in theirs else MISSING, tuple(ours[k].shape) if k in ours else NOT_IN_MODEL)
+            for k in keys]
+
+
 def load_checkpoint_state(path: Path) -> dict:
     """A checkpoint's dict, read without running code from the file (``weights_only``); TrajpredError if not."""
     try:
@@ -235,17 +248,17 @@ def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_di
     state = load_checkpoint_state(ckpt)
     if not isinstance(state.get("state_dict"), dict):
         raise TrajpredError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
-    where = f"{ckpt}: weights do not fit the model built from {run_dir / 'config.yaml'}"
-    try:
-        result = system.load_state_dict(state["state_dict"], strict=False)
-    except RuntimeError as err:
-        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
-        detail = next((ln for ln in lines if "size mismatch" in ln), lines[-1] if lines else type(err).__name__)
-        raise TrajpredError(f"{where} ({detail})") from err
-    if result.missing_keys or result.unexpected_keys:
+    differ = differing_weights(system.state_dict(), state["state_dict"])
+    if differ:
+        missing = [k for k, got, _ in differ if got == MISSING]
+        unexpected = [k for k, _, want in differ if want == NOT_IN_MODEL]
         parts = [f"{label} {', '.join(keys[:3])}{' ...' if len(keys) > 3 else ''}"
-                 for label, keys in (("missing", result.missing_keys), ("unexpected", result.unexpected_keys)) if keys]
-        raise TrajpredError(f"{where} ({'; '.join(parts)}); has the model code changed since the run?")
+                 for label, keys in (("missing", missing), ("unexpected", unexpected)) if keys]
+        key, got, want = differ[0]
+        detail = "; ".join(parts) or f"size mismatch for {key}: checkpoint {got}, this model {want}"
+        raise TrajpredError(f"{ckpt}: weights do not fit the model built from {run_dir / 'config.yaml'} ({detail}); "
+                            "has the model code changed since the run?")
+    system.load_state_dict(state["state_dict"])
     system.eval()
     return LoadedRun(cfg, datamodule, system)
 
