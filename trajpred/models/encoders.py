@@ -53,6 +53,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
             read_heading=read_heading,
         )
         self.head = nn.Linear(hidden, out_features)
+        self.zero_head = bool(zero_head)
         if zero_head:
             # u_0 = 0 at the start: the rollout begins as constant velocity, the
             # model learns corrections (as the learned baselines start from CV).

@@ -20,6 +20,12 @@ from trajpred.models.ekf import covariance_rollout, position_covariance
 from trajpred.contract import Prediction
 
 
+def layout_ptr(batch, x: Tensor) -> Tensor:
+    """PyG's ``batch.ptr`` [S + 1], or ``[0, A]`` for a single ``Data``."""
+    ptr = getattr(batch, "ptr", None)
+    return ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device)
+
+
 class ProposedModel(TrajectoryModel):
     r"""Graph-Mamba control encoder, control-evolution decoder, SSM/Koopman dynamics, EKF.
 
@@ -73,11 +79,24 @@ class ProposedModel(TrajectoryModel):
             the rollout's memory of the history is then not only the control,
             which also drives the dynamics and is contracted by a stable
             ``A_3``. 0: the paper's eq. 14.
+        n_modes: ``K``. Above 1, the encoder infers ``K`` initial controls
+            ``u_0^{(k)}`` and ``K`` mode logits (its head outputs
+            ``[u_0^{(1)} .. u_0^{(K)} || logits || c]``); each control is
+            evolved and rolled out with its own EKF, so the prediction is a
+            Gaussian mixture with weights fixed over the horizon (MTP-GO's
+            form, trained with its winner-takes-all warm-up and mixture NLL by
+            :func:`~trajpred.models.losses.prediction_loss`). The modes are
+            folded into the batch, so in the decoder's graph an agent's mode
+            ``k`` meets its neighbours' mode ``k``. An extension beyond the
+            paper's single Gaussian (model study s18); 1: the paper.
 
-    Shapes (A = batch.num_nodes, T = pred_len):
+    Shapes (A = batch.num_nodes, T = pred_len, K = n_modes):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
         and extras ``u`` [A, T, d_u] (the control driving each step), ``Q``
-        [A, T, 4, 4], ``state`` [A, T, 4], ``P`` [A, T, 4, 4].
+        [A, T, 4, 4], ``state`` [A, T, 4], ``P`` [A, T, 4, 4]. With ``K > 1``
+        also ``mode_mean`` [A, K, T, 2], ``mode_cov`` [A, K, T, 2, 2],
+        ``mode_prob`` [A, K]; ``mean``, ``cov`` and the extras are then the
+        most probable mode's.
     """
 
     def __init__(
@@ -95,14 +114,22 @@ class ProposedModel(TrajectoryModel):
         relative_state: bool = False,
         comoving: bool = False,
         context_dim: int = 0,
+        n_modes: int = 1,
     ) -> None:
         super().__init__()
-        require_positive_int(pred_len=pred_len, control_dim=control_dim)
+        require_positive_int(pred_len=pred_len, control_dim=control_dim, n_modes=n_modes)
         require_positive(dt=dt, p0=p0)
         require_non_negative(context_dim=context_dim)
         self.context_dim = int(context_dim)  # the decoder checks it
+        self.n_modes = int(n_modes)
+        n_logits = self.n_modes if self.n_modes > 1 else 0
         self.encoder = encoder(in_features=node_features, static_features=static_features,
-                               out_features=control_dim + self.context_dim)
+                               out_features=self.n_modes * control_dim + n_logits + self.context_dim)
+        if self.n_modes > 1 and getattr(self.encoder, "zero_head", False):
+            raise ConfigError(
+                f"model.n_modes={self.n_modes} needs encoder.zero_head=false: with a zero head every mode starts "
+                "from the same control and winner-takes-all training never separates them"
+            )
         self.decoder = decoder(control_dim=control_dim, context_dim=self.context_dim)
         self.dynamics = dynamics(control_dim=control_dim)
         self.pred_len = int(pred_len)
@@ -128,8 +155,7 @@ class ProposedModel(TrajectoryModel):
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
         x, obs_mask = batch.x, batch.obs_mask
         check_current_state(obs_mask)
-        ptr = getattr(batch, "ptr", None)
-        layout = DenseBlocks.from_ptr(ptr if ptr is not None else torch.tensor([0, x.shape[0]], device=x.device))
+        layout = DenseBlocks.from_ptr(layout_ptr(batch, x))
         inferred = self.encoder(
             x=x,
             obs_mask=obs_mask,
@@ -139,11 +165,40 @@ class ProposedModel(TrajectoryModel):
             edge_attr=batch.edge_attr,
             blocks=layout,  # the encoder checks its per-step graphs are complete
         )
-        u, context = inferred[:, : self.control_dim], inferred[:, self.control_dim :]
-        context = context if self.context_dim else None
-        last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
-        blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
+        n_agents, k_modes, d_u = x.shape[0], self.n_modes, self.control_dim
+        u = inferred[:, : k_modes * d_u]
+        logits = inferred[:, k_modes * d_u : k_modes * d_u + (k_modes if k_modes > 1 else 0)]
+        context = inferred[:, inferred.shape[1] - self.context_dim :] if self.context_dim else None
         s_ref = x[:, -1, :4]
+        last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
+        if k_modes > 1:
+            # Modes folded into the batch, mode-major (row k A + a): each mode is a copy of the scene.
+            u = u.view(n_agents, k_modes, d_u).transpose(0, 1).reshape(k_modes * n_agents, d_u)
+            s_ref = s_ref.repeat(k_modes, 1)
+            context = None if context is None else context.repeat(k_modes, 1)
+            shift = n_agents * torch.arange(k_modes, device=x.device)
+            last_edges = (last_edges[:, None, :] + shift[None, :, None]).flatten(1)
+            layout = DenseBlocks.from_ptr(torch.cat([(layout_ptr(batch, x)[:-1][None] + shift[:, None]).flatten(),
+                                                     x.new_tensor([k_modes * n_agents], dtype=torch.long)]))
+        blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
+        state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks)
+        extras = {"u": u_all, "Q": Q_all, "state": state, "P": P_all}
+        if k_modes == 1:
+            return Prediction(mean=state[..., :2], cov=position_covariance(P_all), extras=extras)
+        modes = {name: v.view(k_modes, n_agents, *v.shape[1:]).transpose(0, 1) for name, v in extras.items()}
+        pred = Prediction.from_modes(mode_mean=modes["state"][..., :2], mode_prob=torch.softmax(logits, dim=-1),
+                                     mode_cov=position_covariance(modes["P"]))
+        best = pred.mode_prob.argmax(dim=1)
+        pred.extras = {name: v[torch.arange(n_agents, device=x.device), best] for name, v in modes.items()}
+        return pred
+
+    def _rollout(self, s_ref: Tensor, u: Tensor, context: Tensor | None, last_edges: Tensor,
+                 blocks: DenseBlocks | None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Roll the dynamics, the control evolution and the EKF out from ``s_ref`` [A, 4] and ``u_0`` [A, d_u].
+
+        Returns the sample-frame states [A, T, 4], the controls driving each step [A, T, d_u], the process
+        noise [A, T, 4, 4] and the state covariances [A, T, 4, 4].
+        """
         offset = self._frame_offset(s_ref)
         s = s_ref - offset(0)
         a3 = self.decoder.transition()  # constant over the rollout (with `stable`, a spectral norm: one SVD, not T)
@@ -162,12 +217,7 @@ class ProposedModel(TrajectoryModel):
         u_all = torch.stack(controls, dim=1)  # [A, T, d_u]
         Q_all = self.decoder.process_noise(u_all.flatten(0, 1)).view(*u_all.shape[:2], STATE_DIM, STATE_DIM)
         P_all = covariance_rollout(torch.stack(jacobians, dim=1), Q_all, p0=self.p0)
-        state = torch.stack(states, dim=1)
-        return Prediction(
-            mean=state[..., :2],
-            cov=position_covariance(P_all),
-            extras={"u": u_all, "Q": Q_all, "state": state, "P": P_all},
-        )
+        return torch.stack(states, dim=1), u_all, Q_all, P_all
 
     def _frame_offset(self, s_ref: Tensor) -> Callable[[int], Tensor]:
         """``k -> `` the sample-frame state of the dynamics' origin at step ``k`` [A, 4] (zero unless relative)."""
