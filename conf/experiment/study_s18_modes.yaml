@@ -33,6 +33,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s18_modes
 label: + 3 modes (a Gaussian mixture, MTP-GO's objective; beyond the paper)

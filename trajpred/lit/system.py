@@ -45,6 +45,9 @@ class PredictionSystem(L.LightningModule):
             that point loss (0: the NLL alone).
         nll_trains_mean: ``False``: the NLL trains the covariance only, the
             mean is fitted by the point loss (see :func:`~trajpred.models.losses.prediction_loss`).
+        mode_point_weight: after the warm-up, a multi-modal Gaussian
+            prediction's loss is mixture NLL + ``mode_point_weight`` x the
+            winner-takes-all ADE (0: MTP-GO's mixture NLL alone).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
     """
@@ -61,15 +64,17 @@ class PredictionSystem(L.LightningModule):
         miss_threshold: float = 2.0,
         point_weight: float = 0.0,
         nll_trains_mean: bool = True,
+        mode_point_weight: float = 0.0,
     ) -> None:
         super().__init__()
-        if not point_weight >= 0:
-            raise ConfigError(f"system.point_weight={point_weight}: expected a weight >= 0")
-        self.point_weight = float(point_weight)
+        for name, weight in (("point_weight", point_weight), ("mode_point_weight", mode_point_weight)):
+            if not weight >= 0:
+                raise ConfigError(f"system.{name}={weight}: expected a weight >= 0")
+        self.point_weight, self.mode_point_weight = float(point_weight), float(mode_point_weight)
         self.nll_trains_mean = bool(nll_trains_mean)
-        if not self.nll_trains_mean and self.point_weight == 0:
-            raise ConfigError("system.nll_trains_mean=false needs system.point_weight > 0: "
-                              "otherwise nothing trains the mean after the warm-up")
+        if not self.nll_trains_mean and self.point_weight == 0 and self.mode_point_weight == 0:
+            raise ConfigError("system.nll_trains_mean=false needs system.point_weight > 0 (or, for a multi-modal "
+                              "model, system.mode_point_weight > 0): otherwise nothing trains the mean after the warm-up")
         if scored not in ("all", "target"):
             raise ConfigError(f"system.scored={scored!r}: expected 'all' or 'target'")
         if warmup_loss not in WARMUP_LOSSES:
@@ -96,7 +101,8 @@ class PredictionSystem(L.LightningModule):
     def _loss(self, pred: Prediction, batch) -> Tensor:
         warmup = self.current_epoch < self.warmup_epochs
         return model_loss(self.model, pred, batch, warmup=warmup, point_loss=self.warmup_loss,
-                          point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean)
+                          point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean,
+                          mode_point_weight=self.mode_point_weight)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

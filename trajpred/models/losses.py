@@ -94,6 +94,12 @@ def masked_huber(pred: Prediction | Tensor, target: Tensor, mask: Tensor, *, del
     return _mean_valid(h.sum(-1))
 
 
+def _norm(err: Tensor) -> Tensor:
+    # ||err|| with a zero gradient (not NaN) at err = 0, where masked points were set.
+    sq = err.pow(2).sum(-1)
+    return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), 0.0)
+
+
 def _mode_fields(pred: Prediction, name: str) -> tuple[Tensor, Tensor]:
     if pred.mode_mean is None or pred.mode_prob is None:
         raise ValueError(f"{name} needs a multi-modal prediction (mode_mean [A, K, T, 2] and mode_prob [A, K])")
@@ -105,12 +111,13 @@ def _log_prob(mode_prob: Tensor) -> Tensor:
     return mode_prob.clamp_min(1e-12).log()
 
 
-def masked_wta(pred: Prediction, target: Tensor, mask: Tensor) -> Tensor:
+def masked_wta(pred: Prediction, target: Tensor, mask: Tensor, *, squared: bool = True) -> Tensor:
     r"""Winner-takes-all loss of a multi-modal prediction (MTP-GO's warm-up; mmTransformer).
 
     For each agent ``a`` with a valid future step, the mode closest to the ground
     truth ``k* = argmin_k e_{a,k}``, ``e_{a,k} = mean over valid steps of
-    ||mu_{a,k,t} - p_{a,t}||^2``, is regressed and its probability is raised:
+    ||mu_{a,k,t} - p_{a,t}||^2`` (``squared=False``: of ``||mu_{a,k,t} - p_{a,t}||``,
+    the mode's ADE), is regressed and its probability is raised:
 
     .. math::
         \ell_a = e_{a,k^*} - \log \pi_{a,k^*}
@@ -120,17 +127,18 @@ def masked_wta(pred: Prediction, target: Tensor, mask: Tensor) -> Tensor:
     Args:
         pred: prediction with ``mode_mean`` [A, K, T, 2] and ``mode_prob`` [A, K].
         target: [A, T, >=2]; mask: [A, T] bool.
+        squared: the squared or the plain Euclidean error per point.
 
     Returns:
-        scalar (m^2 + nats).
+        scalar (m^2 + nats, or m + nats).
     """
     mode_mean, mode_prob = _mode_fields(pred, "masked_wta")
     m = mask.bool()
     agents = m.any(dim=1)
     m, mu, prob = m[agents], mode_mean[agents], mode_prob[agents]
-    err = mu - _positions(target)[agents][:, None]
-    sq = torch.where(m[:, None], err.pow(2).sum(-1), 0.0)  # [A', K, T]; masked points selected out
-    per_mode = sq.sum(-1) / m.sum(-1, keepdim=True)
+    err = torch.where(m[:, None, :, None], mu - _positions(target)[agents][:, None], 0.0)  # masked points selected out
+    dist = err.pow(2).sum(-1) if squared else _norm(err)  # [A', K, T]
+    per_mode = dist.sum(-1) / m.sum(-1, keepdim=True)
     best = per_mode.detach().argmin(dim=1, keepdim=True)
     per_agent = per_mode.gather(1, best) - _log_prob(prob).gather(1, best)
     return _mean_valid(per_agent)
@@ -179,12 +187,14 @@ def prediction_loss(
     point_loss: Callable[[Prediction, Tensor, Tensor], Tensor] = masked_mse,
     point_weight: float = 0.0,
     nll_trains_mean: bool = True,
+    mode_point_weight: float = 0.0,
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
     - multi-modal (``mode_mean``/``mode_prob``): :func:`masked_wta` during the
       warm-up or without ``mode_cov``, else :func:`masked_mixture_nll`
-      (MTP-GO's schedule and objective).
+      (MTP-GO's schedule and objective), plus ``mode_point_weight`` x the
+      winner-takes-all ADE (:func:`masked_wta`, ``squared=False``).
     - uni-modal: ``point_loss`` during the warm-up or without ``cov``, else
       :func:`masked_gaussian_nll`.
 
@@ -201,12 +211,20 @@ def prediction_loss(
             covariance) and the mean is fitted by the point loss alone: the
             NLL's pull towards the conditional mean, away from the point
             loss's minimiser, is cut (cf. Seitzer et al., "On the Pitfalls of
-            Heteroscedastic Uncertainty Estimation", 2022).
+            Heteroscedastic Uncertainty Estimation", 2022). For a mixture,
+            the mode means are detached in its NLL (the mode probabilities
+            and covariances still get its gradient).
+        mode_point_weight: after the warm-up, a mixture's loss is
+            ``NLL + mode_point_weight * WTA ADE``: the mixture NLL alone lets a
+            mode's mean drift where a wide covariance pays for it (model study
+            s18b); 0: MTP-GO's objective.
     """
     if pred.mode_mean is not None:
         if warmup or pred.mode_cov is None:
             return masked_wta(pred, target, mask)
-        return masked_mixture_nll(pred, target, mask)
+        nll = masked_mixture_nll(pred if nll_trains_mean else dataclasses.replace(pred, mode_mean=pred.mode_mean.detach()),
+                                 target, mask)
+        return nll + mode_point_weight * masked_wta(pred, target, mask, squared=False) if mode_point_weight else nll
     if warmup or pred.cov is None:
         return point_loss(pred, target, mask)
     nll = masked_gaussian_nll(pred if nll_trains_mean else dataclasses.replace(pred, mean=pred.mean.detach()),
