@@ -85,6 +85,11 @@ def test_bad_settings_are_named():
         PredictionSystem(model=Zero(), scored="some")
     with pytest.raises(ConfigError, match="system.warmup_loss"):
         PredictionSystem(model=Zero(), warmup_loss="l7")
+    with pytest.raises(ConfigError, match=r"system.mode_point_weight=-1.0: expected a weight >= 0"):
+        PredictionSystem(model=Zero(), mode_point_weight=-1.0)
+    with pytest.raises(ConfigError, match="nll_trains_mean=false needs"):
+        PredictionSystem(model=Zero(), nll_trains_mean=False)
+    PredictionSystem(model=Zero(), nll_trains_mean=False, mode_point_weight=1.0)  # a mixture's means: the WTA
 
 
 def test_resume_from_checkpoint(tmp_path):

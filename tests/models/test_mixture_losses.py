@@ -1,4 +1,5 @@
 """Multi-modal objectives and the loss dispatch, against float64 references written out by hand."""
+import functools
 import math
 
 import numpy as np
@@ -61,6 +62,45 @@ def test_wta_regresses_the_closest_mode_and_raises_its_probability():
     assert torch.count_nonzero(mu.grad[0, 0]) == 0 and torch.count_nonzero(mu.grad[0, 1]) > 0
 
 
+def test_wta_ade_uses_the_plain_euclidean_error_and_picks_the_winner_by_it():
+    """Mode 0 misses by 2 m at both steps, mode 1 by 0 and 3 m: mode 0 wins on the squared error (4.0 against
+    4.5), mode 1 on ADE (1.5 against 2.0)."""
+    target = torch.zeros(1, 2, 6, dtype=torch.float64)
+    mu = torch.tensor([[[[2.0, 0.0], [0.0, 2.0]], [[0.0, 0.0], [0.0, 3.0]]]], dtype=torch.float64)
+    prob = torch.tensor([[0.6, 0.4]], dtype=torch.float64)
+    pred = Prediction.from_modes(mu.requires_grad_(), prob)
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    assert masked_wta(pred, target, mask).item() == pytest.approx(4.0 - math.log(0.6))
+    loss = masked_wta(pred, target, mask, squared=False)
+    assert loss.item() == pytest.approx(1.5 - math.log(0.4))
+    loss.backward()
+    # the zero error at mode 1's first step has a zero (not NaN) gradient; mode 0 gets none
+    assert torch.equal(mu.grad[0, 0], torch.zeros(2, 2, dtype=torch.float64))
+    torch.testing.assert_close(mu.grad[0, 1], torch.tensor([[0.0, 0.0], [0.0, 0.5]], dtype=torch.float64))
+
+
+def test_mode_point_weight_adds_the_wta_ade_and_nll_trains_mean_detaches_the_modes():
+    pred, target, mask = _modes(seed=9)
+    mu = pred.mode_mean.clone().requires_grad_()
+    cov = pred.mode_cov.clone().requires_grad_()
+    pred = Prediction.from_modes(mu, pred.mode_prob, cov)
+    both = prediction_loss(pred, target, mask, warmup=False, mode_point_weight=0.5)
+    ref = masked_mixture_nll(pred, target, mask) + 0.5 * masked_wta(pred, target, mask, squared=False)
+    assert both.item() == pytest.approx(ref.item(), rel=1e-12)
+    # warm-up ignores the weight: winner-takes-all on the squared error, as before
+    assert torch.equal(prediction_loss(pred, target, mask, warmup=True, mode_point_weight=0.5),
+                       masked_wta(pred, target, mask))
+    # nll_trains_mean=false: the mode means get only the WTA's gradient, the covariances the NLL's
+    loss = prediction_loss(pred, target, mask, warmup=False, mode_point_weight=0.5, nll_trains_mean=False)
+    assert loss.item() == pytest.approx(ref.item(), rel=1e-12)
+    loss.backward()
+    mu_grad, cov_grad = mu.grad.clone(), cov.grad.clone()
+    mu.grad = None
+    (0.5 * masked_wta(pred, target, mask, squared=False)).backward()
+    torch.testing.assert_close(mu_grad, mu.grad, rtol=0, atol=1e-15)
+    assert cov_grad.abs().sum() > 0
+
+
 def test_masked_points_cannot_leak_and_empty_mask_is_zero():
     pred, target, mask = _modes(seed=5)
     ref_nll, ref_wta = masked_mixture_nll(pred, target, mask), masked_wta(pred, target, mask)
@@ -75,7 +115,7 @@ def test_masked_points_cannot_leak_and_empty_mask_is_zero():
     nll.backward()
     assert torch.isfinite(poisoned.mode_mean.grad).all() and torch.isfinite(poisoned.mode_cov.grad).all()
     empty = torch.zeros_like(mask)
-    for fn in (masked_mixture_nll, masked_wta):
+    for fn in (masked_mixture_nll, masked_wta, functools.partial(masked_wta, squared=False)):
         assert fn(pred, target, empty).item() == 0.0
 
 
