@@ -1,7 +1,8 @@
 # @package _global_
-# Model study, step 10 (d): 64 control channels instead of 16 on top of step 5. The control is the rollout's
-# only memory (Seq2Seq's decoder carries a 2 x 64 LSTM state), and H8 loses to Seq2Seq at the end of the
-# horizon while it wins its first half (python -m trajpred.runs.horizon).
+# Model study, step 10 (d): 64 control channels instead of 16 on top of the defaults (step 14; registered on step 5
+# until it was first run, 18 Dec 2026). The control is the rollout's only memory (Seq2Seq's decoder carries a
+# 2 x 64 LSTM state), and H8 loses to Seq2Seq at the end of the roundabout's horizon while it wins its first half
+# (python -m trajpred.runs.horizon).
 defaults:
   - override /model: proposed
   - override /encoder: mixed
@@ -14,7 +15,7 @@ model:
   context_dim: 0
   control_dim: 64
 encoder:
-  neighbours: true
+  neighbours: false
   read_heading: true
   relative: true
   zero_head: false
