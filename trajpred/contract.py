@@ -35,6 +35,12 @@ def check_current_state(obs_mask: Tensor) -> None:
         raise DataError("sample contract: every node must be present at the last observed step (obs_mask[:, -1])")
 
 
+def _best_mode(per_mode: Tensor, mode_prob: Tensor) -> Tensor:
+    # [A, K, ...] -> [A, ...] at each agent's most probable mode
+    best = mode_prob.argmax(dim=1)
+    return per_mode[torch.arange(per_mode.shape[0], device=per_mode.device), best]
+
+
 @dataclass
 class Prediction:
     """Predicted future positions for every node of a batch.
@@ -72,6 +78,12 @@ class Prediction:
             return None
         return self.mode_mean, self.mode_cov, self.mode_prob
 
+    def most_probable(self, per_mode: Tensor) -> Tensor:
+        """The most probable mode's slice of a per-mode tensor: [A, K, ...] -> [A, ...]."""
+        if self.mode_prob is None:
+            raise ValueError("most_probable needs a multi-modal prediction (mode_prob [A, K])")
+        return _best_mode(per_mode, self.mode_prob)
+
     def detach(self) -> Prediction:
         """The scored fields, detached from the graph (what metrics keep); no loss, no extras."""
         fields = ("mean", "cov", "mode_mean", "mode_cov", "mode_prob", "samples")
@@ -88,12 +100,9 @@ class Prediction:
         extras: dict[str, Tensor] | None = None,
     ) -> Prediction:
         """Build a prediction whose point estimate is the most probable mode."""
-        best = mode_prob.argmax(dim=1)
-        idx = torch.arange(mode_mean.shape[0], device=mode_mean.device)
-        cov = None if mode_cov is None else mode_cov[idx, best]
         return cls(
-            mean=mode_mean[idx, best],
-            cov=cov,
+            mean=_best_mode(mode_mean, mode_prob),
+            cov=None if mode_cov is None else _best_mode(mode_cov, mode_prob),
             mode_mean=mode_mean,
             mode_cov=mode_cov,
             mode_prob=mode_prob,

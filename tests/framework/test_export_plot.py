@@ -397,3 +397,48 @@ def test_speed_breakdown_of_a_run_counts_its_fully_scored_agents(default_run, ca
     out = capsys.readouterr().out
     assert "along-track" in out and "along heading (m)" in out
     assert main([str(default_run), "--edges", "0,x"]) == 2 and "comma-separated" in capsys.readouterr().err
+
+
+def test_a_multimodal_prediction_draws_the_targets_modes_with_their_probabilities():
+    from trajpred.contract import Prediction
+    from trajpred.data.synthetic import synthetic_scene
+    from trajpred.figures.scene import draw_scene, mode_alphas
+
+    sample = synthetic_scene(nodes=3, obs_len=4, pred_len=5, dt=0.2, generator=torch.Generator().manual_seed(0))
+    t = int(sample.target_mask.nonzero()[0, 0])
+    base = sample.x[:, -1:, :2]  # [A, 1, 2]
+    steps = torch.arange(1, 6, dtype=torch.float32)[None, :, None]
+    # mode k turns by k - 1 m a step sideways; the target's third mode goes 40 m sideways: the window must show it
+    mode_mean = torch.stack([base + steps * torch.tensor([1.0, float(k - 1)]) for k in range(3)], dim=1)
+    mode_mean[t, 2] = base[t] + steps[0] * torch.tensor([1.0, 8.0])
+    prob = torch.tensor([0.2, 0.5, 0.3]).expand(sample.num_nodes, 3)
+    pred = Prediction.from_modes(mode_mean, prob)
+    fig = draw_scene(sample, pred, title="t")
+    ax = fig.axes[0]
+    assert sorted(a.get_text() for a in ax.texts if a.get_text()[:2] == "0.") == ["0.20", "0.30", "0.50"]
+    dotted = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+    assert len(dotted) == 3  # the target's modes only
+    np.testing.assert_allclose(sorted(line.get_alpha() for line in dotted), [0.55, 0.7, 1.0])
+    np.testing.assert_allclose(mode_alphas(np.array([0.2, 0.5, 0.3])), [0.55, 1.0, 0.7])
+    assert ax.get_ylim()[1] >= float(mode_mean[t, 2, -1, 1])
+    assert "modes (target), probability at end" in [x.get_text() for x in ax.get_legend().get_texts()]
+    # a one-mode prediction draws no mode lines
+    plain = draw_scene(sample, Prediction(mean=pred.mean), title="t")
+    assert not [line for line in plain.axes[0].get_lines() if line.get_linestyle() == ":"]
+
+
+def test_per_mode_controls_are_drawn_at_the_most_probable_mode():
+    """MTP-GO leaves its controls and states per mode ([A, K, T, ...]); the controls figure takes each agent's
+    most probable mode (it raised a reshape error before)."""
+    from trajpred.contract import Prediction
+    from trajpred.runs.plot import _controls_and_states
+
+    u = torch.arange(2 * 3 * 4 * 2, dtype=torch.float32).reshape(2, 3, 4, 2)
+    state = torch.arange(2 * 3 * 4 * 4, dtype=torch.float32).reshape(2, 3, 4, 4)
+    prob = torch.tensor([[0.1, 0.7, 0.2], [0.5, 0.2, 0.3]])
+    pred = Prediction.from_modes(state[..., :2], prob, extras={"u": u, "state": state})
+    got_u, got_state = _controls_and_states(pred)
+    assert torch.equal(got_u, torch.stack([u[0, 1], u[1, 0]])) and torch.equal(got_state, torch.stack([state[0, 1], state[1, 0]]))
+    flat = Prediction(mean=state[:, 0, :, :2], extras={"u": u[:, 0], "state": state[:, 0]})
+    assert _controls_and_states(flat)[0] is flat.extras["u"]
+    assert _controls_and_states(Prediction(mean=flat.mean)) == (None, None)

@@ -3,7 +3,9 @@
 Per agent: observed history (solid), ground-truth future (dashed), predicted
 mean (red for the target, blue for neighbours) with covariance ellipses every
 ``K`` predicted steps (and at the last). The target agent is drawn thicker and
-starred at its last observed position.
+starred at its last observed position. A multi-modal prediction's mean is its
+most probable mode; the target's every mode is drawn beside it (dotted, more
+opaque the more probable), its probability written at its end.
 
 Axes are in metres of the sample frame (``p_recording = p * flip + origin``)
 and equal, unless the scene is far longer than wide (a highway: 200 m along,
@@ -86,6 +88,13 @@ def _trajectory_points(sample, means) -> np.ndarray:
     return pts[np.isfinite(pts).all(axis=1)]
 
 
+def _shown_means(sample, pred) -> list:
+    """The predicted positions a panel draws: every agent's mean and the target's modes."""
+    if pred.mode_mean is None:
+        return [pred.mean]
+    return [pred.mean, pred.mode_mean[sample.target_mask.bool()]]
+
+
 #: Stretch the lateral axis once a scene is this many times longer than wide.
 STRETCH_ABOVE = 4.0
 
@@ -113,7 +122,7 @@ def scene_limits(points: np.ndarray, *, aspect: float = 1.0) -> tuple[tuple[floa
     return (centre[0] - half_x, centre[0] + half_x), (centre[1] - half_y, centre[1] + half_y), stretch
 
 
-def legend_handles(*, with_cov: bool, every: int, scale_label: str) -> list:
+def legend_handles(*, with_cov: bool, every: int, scale_label: str, with_modes: bool = False) -> list:
     handles = [
         Line2D([], [], color=HISTORY_TARGET, lw=2.4, label="observed history"),
         Line2D([], [], color=HISTORY_TARGET, lw=2.4, ls="--", label="ground-truth future"),
@@ -125,7 +134,23 @@ def legend_handles(*, with_cov: bool, every: int, scale_label: str) -> list:
     ]
     if with_cov:
         handles.append(Patch(facecolor=TARGET_COLOUR, alpha=0.3, label=f"{scale_label} ellipse every {every} steps"))
+    if with_modes:
+        handles.append(Line2D([], [], color=TARGET_COLOUR, lw=1.2, ls=":", label="modes (target), probability at end"))
     return handles
+
+
+def mode_alphas(prob: np.ndarray) -> np.ndarray:
+    """Line opacity of each mode [K] from its probability: 0.25 for an improbable mode, 1 for the most probable."""
+    return 0.25 + 0.75 * prob / max(float(prob.max()), 1e-12)
+
+
+def _draw_modes(ax, start: np.ndarray, modes: np.ndarray, prob: np.ndarray, *, z: int) -> None:
+    """The target's modes ``modes`` [K, T, 2] from its last observed position, each labelled with its probability."""
+    for k, alpha in enumerate(mode_alphas(prob)):
+        m = np.concatenate([start[None], modes[k]])
+        ax.plot(m[:, 0], m[:, 1], ":", color=TARGET_COLOUR, lw=1.2, alpha=float(alpha), zorder=z)
+        ax.annotate(f"{prob[k]:.2f}", tuple(m[-1]), fontsize=7, color=TARGET_COLOUR, alpha=float(alpha),
+                    xytext=(2, 2), textcoords="offset points", zorder=z)
 
 
 def draw_scene_on(ax, sample, pred, *, title: str, every: int = 5, ellipse: str = "2sigma",
@@ -158,13 +183,15 @@ def draw_scene_on(ax, sample, pred, *, title: str, every: int = 5, ellipse: str 
         ax.plot(m[:, 0], m[:, 1], "-", color=pc, lw=lw, alpha=0.95, zorder=z + 1)
         ax.plot(*hist[a, -1], marker="*" if is_t else "o", ms=14 if is_t else 5, color=hc,
                 markeredgecolor="white" if is_t else hc, zorder=z + 2)
+        if is_t and pred.mode_mean is not None and pred.mode_prob is not None:
+            _draw_modes(ax, hist[a, -1], pred.mode_mean[a].numpy(), pred.mode_prob[a].numpy(), z=z)
         if cov is not None:
             for k in steps:
                 major, minor, angle = ellipse_axes(cov[a, k], scale)
                 ax.add_patch(Ellipse(tuple(mean[a, k]), 2 * major, 2 * minor, angle=angle, facecolor=pc,
                                      edgecolor=pc, alpha=0.18 if is_t else 0.10, lw=0.8, zorder=z))
     if limits is None:
-        limits = scene_limits(_trajectory_points(sample, [pred.mean]), aspect=aspect)
+        limits = scene_limits(_trajectory_points(sample, _shown_means(sample, pred)), aspect=aspect)
     xlim, ylim, stretch = limits
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
@@ -187,7 +214,8 @@ def draw_scene(sample, pred, *, title: str, every: int = 5, ellipse: str = "2sig
     ax = fig.subplots()
     draw_scene_on(ax, sample, pred, title=title, every=every, ellipse=ellipse, aspect=9 / 8)
     ax.legend(handles=legend_handles(with_cov=pred.cov is not None, every=every,
-                                     scale_label=ELLIPSE_SCALES[ellipse][1]), loc="best", fontsize=8, framealpha=0.85)
+                                     scale_label=ELLIPSE_SCALES[ellipse][1], with_modes=pred.mode_mean is not None),
+              loc="best", fontsize=8, framealpha=0.85)
     fig.tight_layout()
     return fig
 
@@ -200,7 +228,8 @@ def draw_compare(sample, preds: dict[str, object], *, title: str, every: int = 5
     rows = math.ceil(n / cols)
     fig = new_figure(5.5 * cols, 4.8 * rows + 0.8)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
-    limits = scene_limits(_trajectory_points(sample, [p.mean for p in preds.values()]), aspect=5.5 / 4.8)
+    limits = scene_limits(_trajectory_points(sample, [m for p in preds.values() for m in _shown_means(sample, p)]),
+                          aspect=5.5 / 4.8)
     for ax, (label, pred) in zip(axes, preds.items()):
         score = target_score(sample, pred)
         draw_scene_on(ax, sample, pred, title=f"{label}: {score}" if score else label, every=every,
@@ -208,7 +237,9 @@ def draw_compare(sample, preds: dict[str, object], *, title: str, every: int = 5
     for ax in axes[n:]:
         ax.set_visible(False)
     with_cov = any(p.cov is not None for p in preds.values())
-    fig.legend(handles=legend_handles(with_cov=with_cov, every=every, scale_label=ELLIPSE_SCALES[ellipse][1]),
+    with_modes = any(p.mode_mean is not None for p in preds.values())
+    fig.legend(handles=legend_handles(with_cov=with_cov, every=every, scale_label=ELLIPSE_SCALES[ellipse][1],
+                                      with_modes=with_modes),
                loc="lower center", ncol=4, fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))

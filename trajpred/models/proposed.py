@@ -188,8 +188,7 @@ class ProposedModel(TrajectoryModel):
         modes = {name: v.view(k_modes, n_agents, *v.shape[1:]).transpose(0, 1) for name, v in extras.items()}
         pred = Prediction.from_modes(mode_mean=modes["state"][..., :2], mode_prob=torch.softmax(logits, dim=-1),
                                      mode_cov=position_covariance(modes["P"]))
-        best = pred.mode_prob.argmax(dim=1)
-        pred.extras = {name: v[torch.arange(n_agents, device=x.device), best] for name, v in modes.items()}
+        pred.extras = {name: pred.most_probable(v) for name, v in modes.items()}
         return pred
 
     def _rollout(self, s_ref: Tensor, u: Tensor, context: Tensor | None, last_edges: Tensor,

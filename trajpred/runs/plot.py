@@ -42,6 +42,18 @@ def _scene_title(cfg, label: str, datamodule, sample, index: int, pred=None) -> 
             f" · {meta['num_agents']} agents")
 
 
+def _controls_and_states(pred):
+    """The inferred controls [A, T, d_u] and states [A, T, 4] of a prediction's extras, or ``(None, None)``;
+    a multi-modal model's per-mode extras ([A, K, T, ...], MTP-GO's) at each agent's most probable mode."""
+    extras = pred.extras or {}
+    u, state = extras.get("u"), extras.get("state")
+    if u is None or state is None:
+        return None, None
+    if u.ndim == 4 and pred.mode_prob is not None:
+        return pred.most_probable(u), pred.most_probable(state)
+    return u, state
+
+
 def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = None, every: int = 5,
              ellipse: str = "2sigma", cache_dir: str | None = None, compare: list[str | Path] = (),
              log=print) -> list[Path]:
@@ -67,9 +79,9 @@ def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = N
         title = _scene_title(cfg, label, datamodule, sample, index, pred)
         paths += save_figure(draw_scene(sample, pred, title=title, every=every, ellipse=ellipse),
                              out_dir / f"test_scene_{index:03d}", log=log)
-        extras = pred.extras or {}
-        if extras.get("u") is not None and extras.get("state") is not None:
-            fig = controls.draw_controls(u=extras["u"].numpy(), velocity=extras["state"][..., 2:4].numpy(),
+        u, state = _controls_and_states(pred)
+        if u is not None and state is not None:
+            fig = controls.draw_controls(u=u.numpy(), velocity=state[..., 2:4].numpy(),
                                          last_velocity=sample.x[:, -1, 2:4].numpy(),
                                          target=sample.target_mask.numpy().astype(bool), dt=dt,
                                          title=f"{cfg.data.name} · {label} · test scene {index}: inferred controls")
