@@ -9,7 +9,7 @@ import torch
 from trajpred.errors import ConfigError
 from trajpred.models.control_decoder import GraphControlDecoder
 from trajpred.models.dense_gat import DenseBlocks
-from trajpred.models.dynamics import LinearSSMDynamics
+from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
 from trajpred.models.encoders import MixedMambaEncoder
 from trajpred.models.losses import masked_mixture_nll, masked_wta, prediction_loss
 from trajpred.models.proposed import ProposedModel, layout_ptr
@@ -19,25 +19,26 @@ FIELDS = ("x", "obs_mask", "static", "edge_index", "edge_time", "edge_attr")
 
 
 def modal_model(n_modes: int, *, seed: int = 0, dense_attention: bool = True, zero_head: bool = False,
-                context_dim: int = 0) -> ProposedModel:
+                context_dim: int = 0, koopman: bool = False) -> ProposedModel:
     torch.manual_seed(seed)
     return ProposedModel(
         encoder=functools.partial(MixedMambaEncoder, hidden=16, heads=2, relative=True, zero_head=zero_head),
         decoder=functools.partial(GraphControlDecoder, hidden=16, heads=2, stable=True,
                                   dense_attention=dense_attention),
-        dynamics=functools.partial(LinearSSMDynamics, structure="kinematic"),
+        dynamics=(functools.partial(KoopmanDynamics, hidden=16, n_observables=8) if koopman
+                  else functools.partial(LinearSSMDynamics, structure="kinematic")),
         pred_len=PRED_LEN, dt=0.2, control_dim=D_U, relative_state=True, n_modes=n_modes, context_dim=context_dim,
     )
 
 
-@pytest.mark.parametrize("dense_attention", [True, False])
-@pytest.mark.parametrize("context_dim", [0, 4])
-def test_each_mode_is_the_rollout_of_its_own_control_on_the_unfolded_scene(dense_attention, context_dim,
+@pytest.mark.parametrize("dense_attention,context_dim,koopman",
+                         [(True, 0, False), (False, 0, False), (True, 4, False), (False, 4, False), (True, 0, True)])
+def test_each_mode_is_the_rollout_of_its_own_control_on_the_unfolded_scene(dense_attention, context_dim, koopman,
                                                                            scene_batch):
     """Folding the modes into the batch (shifted edges, repeated blocks) changes nothing but which control
     starts the rollout: mode k equals one rollout of the scene from u_0^(k)."""
     k_modes = 3
-    model = modal_model(k_modes, dense_attention=dense_attention, context_dim=context_dim).eval()
+    model = modal_model(k_modes, dense_attention=dense_attention, context_dim=context_dim, koopman=koopman).eval()
     batch = scene_batch(3, seed=4, obs_len=6, pred_len=PRED_LEN)
     a = batch.num_nodes
     with torch.no_grad():
