@@ -84,6 +84,7 @@ def test_export_matches_checkpoint_and_has_controls(proposed_run, tmp_path):
         assert torch.equal(scene["gt"], scene["y"][..., :2]) and scene["fut_mask"].shape == (n, 25)
         assert scene["target_mask"][0] and scene["target_mask"].sum() == 1
         assert info["shapes"]["u"] == [n, 25, 8] and info["num_agents"] == n
+        assert scene["mode_mean"] is None and scene["mode_prob"] is None and info["shapes"]["mode_mean"] is None
         assert info["recording"] in ("00", "01") and info["agents"][0]["target"]
 
 
@@ -431,14 +432,14 @@ def test_per_mode_controls_are_drawn_at_the_most_probable_mode():
     """MTP-GO leaves its controls and states per mode ([A, K, T, ...]); the controls figure takes each agent's
     most probable mode (it raised a reshape error before)."""
     from trajpred.contract import Prediction
-    from trajpred.runs.plot import _controls_and_states
+    from trajpred.runs.load import controls_and_states
 
     u = torch.arange(2 * 3 * 4 * 2, dtype=torch.float32).reshape(2, 3, 4, 2)
     state = torch.arange(2 * 3 * 4 * 4, dtype=torch.float32).reshape(2, 3, 4, 4)
     prob = torch.tensor([[0.1, 0.7, 0.2], [0.5, 0.2, 0.3]])
     pred = Prediction.from_modes(state[..., :2], prob, extras={"u": u, "state": state})
-    got_u, got_state = _controls_and_states(pred)
+    got_u, got_state = controls_and_states(pred)
     assert torch.equal(got_u, torch.stack([u[0, 1], u[1, 0]])) and torch.equal(got_state, torch.stack([state[0, 1], state[1, 0]]))
     flat = Prediction(mean=state[:, 0, :, :2], extras={"u": u[:, 0], "state": state[:, 0]})
-    assert _controls_and_states(flat)[0] is flat.extras["u"]
-    assert _controls_and_states(Prediction(mean=flat.mean)) == (None, None)
+    assert controls_and_states(flat)[0] is flat.extras["u"]
+    assert controls_and_states(Prediction(mean=flat.mean)) == (None, None)

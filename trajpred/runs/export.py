@@ -15,9 +15,11 @@ Writes into ``DIR`` (default ``<run_dir>/export``), each file atomically:
     [A, T_pred, 6] and ``gt`` [A, T_pred, 2] (ground-truth future),
     ``fut_mask`` [A, T_pred], ``target_mask`` [A], ``static`` [A, 8],
     ``mean`` [A, T_pred, 2], ``cov`` [A, T_pred, 2, 2] (or None), ``u``
-    [A, T_pred, d_u] (the control driving each predicted step; None if the
-    model has none) and ``extras`` (every tensor of ``Prediction.extras``,
-    e.g. ``Q``, ``state``, ``P``). Positions are in the sample frame:
+    [A, T_pred, d_u] (the control driving each predicted step, of the most
+    probable mode for a multi-modal model; None if the model has none),
+    ``mode_mean`` [A, K, T_pred, 2], ``mode_cov`` and ``mode_prob`` [A, K]
+    (None for a single Gaussian) and ``extras`` (every tensor of
+    ``Prediction.extras``, e.g. ``Q``, ``state``, ``P``). Positions are in the sample frame:
     ``p_recording = p * flip + origin``.
 ``interpretability.json``  a human-readable summary: run, metrics, each
     matrix with its values and (square ones) eigenvalues, and per scene its
@@ -39,8 +41,8 @@ from trajpred.data.recording import AGENT_CLASSES
 from trajpred.errors import TrajpredError
 from trajpred.atomic import write_atomic
 from trajpred.runs.record import RunRecord
-from trajpred.runs.load import (find_checkpoint, first_scenes, load_run, model_label, predict_scenes,
-                                  scene_meta)
+from trajpred.runs.load import (controls_and_states, find_checkpoint, first_scenes, load_run, model_label,
+                                  predict_scenes, scene_meta)
 
 FORMAT = "trajpred.export/1"
 
@@ -126,7 +128,7 @@ def export_run(run_dir: str | Path, *, scenes: int = 8, out: str | Path | None =
     chosen = first_scenes(datamodule, scenes)
     for (index, sample), pred in zip(chosen, predict_scenes(system, [s for _, s in chosen])):
         extras = dict(pred.extras or {})
-        u = extras.get("u")
+        u, _ = controls_and_states(pred)  # a multi-modal model's: its most probable mode's
         meta = scene_meta(datamodule, sample, index)
         tensors_scenes.append({
             "meta": meta,
@@ -134,9 +136,11 @@ def export_run(run_dir: str | Path, *, scenes: int = 8, out: str | Path | None =
             "fut_mask": sample.fut_mask, "target_mask": sample.target_mask, "static": sample.static,
             "origin": sample.origin.reshape(2), "flip": sample.flip.reshape(2),
             "mean": pred.mean, "cov": pred.cov, "u": u, "extras": extras,
+            "mode_mean": pred.mode_mean, "mode_cov": pred.mode_cov, "mode_prob": pred.mode_prob,
         })
         shapes = {"mean": list(pred.mean.shape), "cov": None if pred.cov is None else list(pred.cov.shape),
-                  "gt": list(sample.y[..., :2].shape), "u": None if u is None else list(u.shape)}
+                  "gt": list(sample.y[..., :2].shape), "u": None if u is None else list(u.shape),
+                  "mode_mean": None if pred.mode_mean is None else list(pred.mode_mean.shape)}
         summary = {**meta, "target_agent": int(sample.target_mask.nonzero()[0, 0]), "shapes": shapes,
                    "agents": agent_summaries(sample, pred.mean)}
         if u is not None:

@@ -307,6 +307,18 @@ def predict_scenes(system, samples: Sequence[Data]) -> list[Prediction]:
     return out
 
 
+def controls_and_states(pred: Prediction) -> tuple[Tensor | None, Tensor | None]:
+    """The inferred controls [A, T, d_u] and states [A, T, 4] of a prediction's extras, or ``(None, None)``;
+    a multi-modal model's per-mode extras ([A, K, T, ...], MTP-GO's) at each agent's most probable mode."""
+    extras = pred.extras or {}
+    u, state = extras.get("u"), extras.get("state")
+    if u is None or state is None:
+        return None, None
+    if u.ndim == 4 and pred.mode_prob is not None:
+        return pred.most_probable(u), pred.most_probable(state)
+    return u, state
+
+
 def predict_scene(system, sample: Data) -> Prediction:
     """The model's prediction for one scene (all its agents), detached, on the CPU."""
     return predict_scenes(system, [sample])[0]

@@ -29,7 +29,7 @@ from trajpred.figures import controls, curves, dynamics
 from trajpred.figures.output import save_figure
 from trajpred.figures.scene import ELLIPSE_SCALES, draw_compare, draw_scene, target_score
 from trajpred.runs.record import RunRecord
-from trajpred.runs.load import first_scenes, load_run, model_label, predict_scenes, scene_meta
+from trajpred.runs.load import controls_and_states, first_scenes, load_run, model_label, predict_scenes, scene_meta
 
 
 def _scene_title(cfg, label: str, datamodule, sample, index: int, pred=None) -> str:
@@ -40,18 +40,6 @@ def _scene_title(cfg, label: str, datamodule, sample, index: int, pred=None) -> 
     return (f"{cfg.data.name} · {label} · test scene {index}{score}\n"
             f"recording {rec} · first observed frame {meta['first_frame']} · target track {meta['target_track']}"
             f" · {meta['num_agents']} agents")
-
-
-def _controls_and_states(pred):
-    """The inferred controls [A, T, d_u] and states [A, T, 4] of a prediction's extras, or ``(None, None)``;
-    a multi-modal model's per-mode extras ([A, K, T, ...], MTP-GO's) at each agent's most probable mode."""
-    extras = pred.extras or {}
-    u, state = extras.get("u"), extras.get("state")
-    if u is None or state is None:
-        return None, None
-    if u.ndim == 4 and pred.mode_prob is not None:
-        return pred.most_probable(u), pred.most_probable(state)
-    return u, state
 
 
 def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = None, every: int = 5,
@@ -79,7 +67,7 @@ def plot_run(run_dir: str | Path, *, scenes: int = 4, out: str | Path | None = N
         title = _scene_title(cfg, label, datamodule, sample, index, pred)
         paths += save_figure(draw_scene(sample, pred, title=title, every=every, ellipse=ellipse),
                              out_dir / f"test_scene_{index:03d}", log=log)
-        u, state = _controls_and_states(pred)
+        u, state = controls_and_states(pred)
         if u is not None and state is not None:
             fig = controls.draw_controls(u=u.numpy(), velocity=state[..., 2:4].numpy(),
                                          last_velocity=sample.x[:, -1, 2:4].numpy(),
