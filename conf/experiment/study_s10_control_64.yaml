@@ -14,6 +14,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 64
+  n_modes: 1
 encoder:
   neighbours: false
   read_heading: true
@@ -31,6 +32,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s10_control_64
 label: + 64 control channels (the rollout's memory)

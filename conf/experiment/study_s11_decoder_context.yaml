@@ -14,6 +14,7 @@ model:
   comoving: false
   context_dim: 48
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: true
   read_heading: true
@@ -31,6 +32,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s11_decoder_context
 label: + a 48-wide encoder context read by the decoder at every step

@@ -17,6 +17,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: false
   read_heading: false
@@ -34,6 +35,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s15_no_heading
 label: + the encoder without the heading feature (derived from the velocity here)

@@ -15,6 +15,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: false
   read_heading: true
@@ -32,6 +33,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s17_cosine
 label: + cosine learning-rate decay (on the defaults)

@@ -15,6 +15,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: false
   read_heading: true
@@ -32,6 +33,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: false
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s19_nll_cov_only
 label: + the NLL trains the covariance only, on the defaults (mean by ADE)

@@ -13,6 +13,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: true
   read_heading: true
@@ -30,6 +31,7 @@ system:
   point_weight: 0.0
   nll_trains_mean: true
   warmup_loss: mse
+  mode_point_weight: 0.0
 table: study
 row: s2b_sample_frame
 label: stable by construction, CV start, sample frame

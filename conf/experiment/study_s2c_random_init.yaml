@@ -12,6 +12,7 @@ model:
   comoving: false
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: true
   read_heading: true
@@ -29,6 +30,7 @@ system:
   point_weight: 0.0
   nll_trains_mean: true
   warmup_loss: mse
+  mode_point_weight: 0.0
 table: study
 row: s2c_random_init
 label: + stable by construction, default init (no CV start)

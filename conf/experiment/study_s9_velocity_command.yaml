@@ -13,6 +13,7 @@ model:
   comoving: true
   context_dim: 0
   control_dim: 16
+  n_modes: 1
 encoder:
   neighbours: true
   read_heading: true
@@ -30,6 +31,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   warmup_loss: l2
+  mode_point_weight: 0.0
 table: study
 row: s9_velocity_command
 label: + velocity command in the co-moving frame (the control sets the velocity deviation, as Seq2Seq's decoder)
