@@ -94,12 +94,6 @@ def masked_huber(pred: Prediction | Tensor, target: Tensor, mask: Tensor, *, del
     return _mean_valid(h.sum(-1))
 
 
-def _norm(err: Tensor) -> Tensor:
-    # ||err|| with a zero gradient (not NaN) at err = 0, where masked points were set.
-    sq = err.pow(2).sum(-1)
-    return torch.where(sq > 0, sq.clamp_min(1e-30).sqrt(), 0.0)
-
-
 def _mode_fields(pred: Prediction, name: str) -> tuple[Tensor, Tensor]:
     if pred.mode_mean is None or pred.mode_prob is None:
         raise ValueError(f"{name} needs a multi-modal prediction (mode_mean [A, K, T, 2] and mode_prob [A, K])")
@@ -137,7 +131,7 @@ def masked_wta(pred: Prediction, target: Tensor, mask: Tensor, *, squared: bool 
     agents = m.any(dim=1)
     m, mu, prob = m[agents], mode_mean[agents], mode_prob[agents]
     err = torch.where(m[:, None, :, None], mu - _positions(target)[agents][:, None], 0.0)  # masked points selected out
-    dist = err.pow(2).sum(-1) if squared else _norm(err)  # [A', K, T]
+    dist = err.pow(2).sum(-1) if squared else torch.linalg.vector_norm(err, dim=-1)  # [A', K, T]; grad 0 at 0
     per_mode = dist.sum(-1) / m.sum(-1, keepdim=True)
     best = per_mode.detach().argmin(dim=1, keepdim=True)
     per_agent = per_mode.gather(1, best) - _log_prob(prob).gather(1, best)

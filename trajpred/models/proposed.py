@@ -122,9 +122,9 @@ class ProposedModel(TrajectoryModel):
         require_non_negative(context_dim=context_dim)
         self.context_dim = int(context_dim)  # the decoder checks it
         self.n_modes = int(n_modes)
-        n_logits = self.n_modes if self.n_modes > 1 else 0
+        self.n_logits = self.n_modes if self.n_modes > 1 else 0  # one mode needs no probability
         self.encoder = encoder(in_features=node_features, static_features=static_features,
-                               out_features=self.n_modes * control_dim + n_logits + self.context_dim)
+                               out_features=self.n_modes * control_dim + self.n_logits + self.context_dim)
         if self.n_modes > 1 and getattr(self.encoder, "zero_head", False):
             raise ConfigError(
                 f"model.n_modes={self.n_modes} needs encoder.zero_head=false: with a zero head every mode starts "
@@ -155,7 +155,8 @@ class ProposedModel(TrajectoryModel):
         """Predict all nodes of a PyG ``Batch``/``Data`` following the sample contract."""
         x, obs_mask = batch.x, batch.obs_mask
         check_current_state(obs_mask)
-        layout = DenseBlocks.from_ptr(layout_ptr(batch, x))
+        ptr = layout_ptr(batch, x)
+        layout = DenseBlocks.from_ptr(ptr)
         inferred = self.encoder(
             x=x,
             obs_mask=obs_mask,
@@ -167,7 +168,7 @@ class ProposedModel(TrajectoryModel):
         )
         n_agents, k_modes, d_u = x.shape[0], self.n_modes, self.control_dim
         u = inferred[:, : k_modes * d_u]
-        logits = inferred[:, k_modes * d_u : k_modes * d_u + (k_modes if k_modes > 1 else 0)]
+        logits = inferred[:, k_modes * d_u : k_modes * d_u + self.n_logits]
         context = inferred[:, inferred.shape[1] - self.context_dim :] if self.context_dim else None
         s_ref = x[:, -1, :4]
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
@@ -178,8 +179,8 @@ class ProposedModel(TrajectoryModel):
             context = None if context is None else context.repeat(k_modes, 1)
             shift = n_agents * torch.arange(k_modes, device=x.device)
             last_edges = (last_edges[:, None, :] + shift[None, :, None]).flatten(1)
-            layout = DenseBlocks.from_ptr(torch.cat([(layout_ptr(batch, x)[:-1][None] + shift[:, None]).flatten(),
-                                                     x.new_tensor([k_modes * n_agents], dtype=torch.long)]))
+            layout = DenseBlocks.from_ptr(torch.cat([(ptr[:-1][None] + shift[:, None]).flatten(),
+                                                     ptr.new_tensor([k_modes * n_agents])]))
         blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
         state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks)
         extras = {"u": u_all, "Q": Q_all, "state": state, "P": P_all}
