@@ -9,6 +9,7 @@ import itertools
 import pytest
 import torch
 
+from support.batches import translated
 from support.training import optimiser_losses
 from trajpred.models.control_decoder import GraphControlDecoder, NoGraphControlDecoder
 from trajpred.models.dynamics import KoopmanDynamics, LinearSSMDynamics
@@ -31,16 +32,6 @@ def invariant_model(enc: str, dec: str, dyn: str, *, pred_len: int = 6, seed: in
     return ProposedModel(encoder=functools.partial(ENCODERS[enc], **enc_kw),
                          decoder=functools.partial(DECODERS[dec], **dec_kw), dynamics=dynamics,
                          pred_len=pred_len, dt=0.2, control_dim=8, relative_state=True)
-
-
-def translated(batch, shift: torch.Tensor):
-    """The same scenes with every position moved by ``shift`` (masked steps stay 0)."""
-    moved = batch.clone()
-    moved.x = batch.x.clone()
-    moved.x[..., :2] = (batch.x[..., :2] + shift) * batch.obs_mask[..., None]
-    moved.y = batch.y.clone()
-    moved.y[..., :2] += shift
-    return moved
 
 
 @pytest.mark.parametrize("enc,dec,dyn", list(itertools.product(ENCODERS, DECODERS, ("ssm", "koopman"))))

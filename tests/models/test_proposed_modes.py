@@ -6,6 +6,7 @@ import functools
 import pytest
 import torch
 
+from support.batches import translated
 from trajpred.errors import ConfigError
 from trajpred.models.control_decoder import GraphControlDecoder
 from trajpred.models.dense_gat import DenseBlocks
@@ -69,12 +70,9 @@ def test_each_mode_is_the_rollout_of_its_own_control_on_the_unfolded_scene(dense
 def test_modal_model_is_translation_invariant(scene_batch):
     model = modal_model(3).eval()
     batch = scene_batch(3, seed=1)
-    moved = batch.clone()
     shift = torch.tensor([137.0, -58.5])
-    moved.x = batch.x.clone()
-    moved.x[..., :2] = (batch.x[..., :2] + shift) * batch.obs_mask[..., None]
     with torch.no_grad():
-        base, out = model(batch), model(moved)
+        base, out = model(batch), model(translated(batch, shift))
     torch.testing.assert_close(out.mode_mean - shift, base.mode_mean, atol=1e-4, rtol=0)
     torch.testing.assert_close(out.mode_prob, base.mode_prob, atol=1e-6, rtol=0)
 
