@@ -10,6 +10,7 @@ heads: 1
 ode_hidden: 16
 ode_layers: 1
 u_limit: 10.0
+ode_init_gain: 0.01  # the ODE's last layer at 0.01x its init: an untrained model is ~constant velocity
 edge_bandwidth: 20.0
 dropout: 0.1
 p0: 1.0e-5

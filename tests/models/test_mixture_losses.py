@@ -7,7 +7,9 @@ import pytest
 import torch
 
 from trajpred.models.losses import (
+    masked_displacement,
     masked_gaussian_nll,
+    masked_huber,
     masked_mixture_nll,
     masked_mse,
     masked_wta,
@@ -117,6 +119,27 @@ def test_masked_points_cannot_leak_and_empty_mask_is_zero():
     empty = torch.zeros_like(mask)
     for fn in (masked_mixture_nll, masked_wta, functools.partial(masked_wta, squared=False)):
         assert fn(pred, target, empty).item() == 0.0
+
+
+def test_the_winner_takes_all_regression_uses_the_point_losss_error():
+    """``system.warmup_loss=l2`` (ADE) must reach a multi-modal row's winner-takes-all too: the modes of the
+    hand-made case above win by a different error (mode 0 on the squared error, 4.0 - log 0.6; mode 1 on
+    ADE, 1.5 - log 0.4), in the warm-up and, without covariances (mmTransformer), throughout."""
+    target = torch.zeros(1, 2, 6, dtype=torch.float64)
+    mu = torch.tensor([[[[2.0, 0.0], [0.0, 2.0]], [[0.0, 0.0], [0.0, 3.0]]]], dtype=torch.float64)
+    prob = torch.tensor([[0.6, 0.4]], dtype=torch.float64)
+    cov = torch.eye(2, dtype=torch.float64).expand(1, 2, 2, 2, 2)
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    with_cov, no_cov = Prediction.from_modes(mu, prob, cov), Prediction.from_modes(mu, prob)
+    for pred, warmup in ((with_cov, True), (no_cov, True), (no_cov, False)):
+        ade = prediction_loss(pred, target, mask, warmup=warmup, point_loss=masked_displacement)
+        assert ade.item() == pytest.approx(1.5 - math.log(0.4))
+        for squared_kind in (masked_mse, masked_huber):
+            loss = prediction_loss(pred, target, mask, warmup=warmup, point_loss=squared_kind)
+            assert loss.item() == pytest.approx(4.0 - math.log(0.6))
+    # after the warm-up a mixture with covariances trains on its NLL, whatever the point loss
+    assert torch.equal(prediction_loss(with_cov, target, mask, warmup=False, point_loss=masked_displacement),
+                       masked_mixture_nll(with_cov, target, mask))
 
 
 def test_prediction_loss_dispatch():

@@ -17,7 +17,9 @@ K = 3
 
 def _model(seed: int = 0, **kw) -> MTPGO:
     torch.manual_seed(seed)
-    args = dict(pred_len=PRED_LEN, dt=0.2, hidden=16, n_modes=K, ode_hidden=8)
+    # f at its full init, so that what the structure tests look for (a neighbour's or the input's effect) is
+    # far above float32 noise; the default 0.01 is tested on its own below
+    args = dict(pred_len=PRED_LEN, dt=0.2, hidden=16, n_modes=K, ode_hidden=8, ode_init_gain=1.0)
     args.update(kw)
     return MTPGO(**args)
 
@@ -222,3 +224,16 @@ def test_bad_settings_and_data_are_rejected(scene_batch):
     with pytest.raises(DataError):
         _model()(batch)
     assert _model().encoder_cell.wx.layers[0].bandwidth.item() == pytest.approx(20.0)
+
+
+def test_an_untrained_model_starts_near_constant_velocity(scene_batch):
+    """At highway speed the reference code's init of ``f`` put the untrained roll-out metres off constant
+    velocity; ``ode_init_gain`` (default 0.01) starts MTP-GO where the other learned rows start."""
+    batch = scene_batch(2, seed=3, obs_len=6, pred_len=PRED_LEN)
+    batch.x[..., 2] += 37.0  # every agent at highway speed along x
+    cv = batch.x[:, -1, None, None, :2] + 0.2 * torch.arange(1, PRED_LEN + 1)[None, None, :, None] * batch.x[:, -1, None, None, 2:4]
+    off = {gain: (_model(seed=4, ode_init_gain=gain).eval()(batch).mode_mean - cv).norm(dim=-1).amax().item()
+           for gain in (0.01, 1.0)}
+    assert off[0.01] < 0.02 < 0.2 < off[1.0]
+    with pytest.raises(ConfigError, match="ode_init_gain=0"):
+        _model(ode_init_gain=0.0)

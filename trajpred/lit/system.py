@@ -21,10 +21,11 @@ class PredictionSystem(L.LightningModule):
     """Trains and scores one trajectory model on batches of the sample contract.
 
     Loss: :func:`~trajpred.models.losses.prediction_loss`: a point loss (ADE,
-    MSE or Huber; ``conf/train.yaml`` picks ADE; winner-takes-all for a
-    multi-modal model) during ``warmup_epochs`` (MTP-GO's warm-up), then the
-    masked Gaussian (mixture) NLL of the ground-truth positions, plus
-    ``point_weight`` times the point loss; a model without covariance keeps
+    MSE or Huber; ``conf/train.yaml`` picks ADE; winner-takes-all with the
+    same error for a multi-modal model) during ``warmup_epochs`` (MTP-GO's
+    warm-up), then the masked Gaussian (mixture) NLL of the ground-truth
+    positions, plus ``point_weight`` times the point loss (a mixture:
+    ``mode_point_weight`` times the winner's ADE); a model without covariance keeps
     the point loss, a model with its own objective (``TrajectoryModel.loss``) uses that. Loss covers
     every agent with a valid future; metrics score ``scored`` agents. ANLL/FNLL
     use ``Prediction.samples`` (a kernel density estimate) when a model gives

@@ -188,7 +188,9 @@ def prediction_loss(
     - multi-modal (``mode_mean``/``mode_prob``): :func:`masked_wta` during the
       warm-up or without ``mode_cov``, else :func:`masked_mixture_nll`
       (MTP-GO's schedule and objective), plus ``mode_point_weight`` x the
-      winner-takes-all ADE (:func:`masked_wta`, ``squared=False``).
+      winner-takes-all ADE (:func:`masked_wta`, ``squared=False``). The
+      winner is regressed with the point loss's error: its ADE when
+      ``point_loss`` is :func:`masked_displacement`, else its squared error.
     - uni-modal: ``point_loss`` during the warm-up or without ``cov``, else
       :func:`masked_gaussian_nll`.
 
@@ -196,7 +198,9 @@ def prediction_loss(
         pred: the model's prediction.
         target: [A, T, >=2] (e.g. ``batch.y``); mask: [A, T] bool (``fut_mask``).
         warmup: True in the warm-up epochs.
-        point_loss: the warm-up loss of a uni-modal prediction.
+        point_loss: the warm-up loss of a uni-modal prediction; for a
+            multi-modal one it picks the winner-takes-all error (plain for
+            :func:`masked_displacement`, squared otherwise).
         point_weight: after the warm-up, a uni-modal Gaussian prediction's loss
             is ``NLL + point_weight * point_loss``: the NLL alone can buy
             likelihood with a wider covariance instead of a better mean.
@@ -215,7 +219,8 @@ def prediction_loss(
     """
     if pred.mode_mean is not None:
         if warmup or pred.mode_cov is None:
-            return masked_wta(pred, target, mask)
+            # the same error as a uni-modal row's warm-up: ADE trains ADE-scored modes as it does single means
+            return masked_wta(pred, target, mask, squared=point_loss is not masked_displacement)
         nll = masked_mixture_nll(pred if nll_trains_mean else dataclasses.replace(pred, mode_mean=pred.mode_mean.detach()),
                                  target, mask)
         return nll + mode_point_weight * masked_wta(pred, target, mask, squared=False) if mode_point_weight else nll

@@ -41,8 +41,9 @@ class MTPGO(TrajectoryModel):
     Training is MTP-GO's schedule without extra code: the output has
     ``mode_mean``/``mode_prob``/``mode_cov``, so
     :func:`~trajpred.models.losses.prediction_loss` applies the winner-takes-all
-    loss during ``system.warmup_epochs``, then the trajectory-level mixture NLL.
-    The metrics score the most probable mode.
+    loss during ``system.warmup_epochs``, then the per-step mixture NLL (plus
+    ``system.mode_point_weight`` x the winner's ADE, as every learned row here
+    trains on ADE beside its NLL). The metrics score the most probable mode.
 
     Adapted to this data / framework:
 
@@ -77,6 +78,11 @@ class MTPGO(TrajectoryModel):
       (the original reused the first head for both).
     * The EKF Jacobian is that of the RK4 step actually taken (the original
       linearised a forward-Euler step).
+    * The last layer of ``f`` starts at ``ode_init_gain`` x its default init, so
+      an untrained model rolls out (nearly) constant velocity, as the other
+      learned rows start (at the default init ``f`` of a 37 m/s vehicle's
+      velocity put an untrained model's 5 s mean about 16 m off constant
+      velocity, a handicap on 8-epoch schedules that no other row had).
 
     Args:
         pred_len: future steps ``T``.
@@ -90,6 +96,8 @@ class MTPGO(TrajectoryModel):
         ode_hidden: width of the neural ODE's MLPs (reference code: 16).
         ode_layers: hidden layers of those MLPs (reference code: 1).
         u_limit: bound of the motion-model inputs (reference code: 10).
+        ode_init_gain: scale of the ODE MLPs' last layer at init (1: the
+            reference code's default init).
         edge_bandwidth: initial bandwidth ``b`` of the encoder's edge weights (m, 20).
         dropout: dropout of the mixture head, decoder embedding and output
             generator (reference code: 0.1).
@@ -120,6 +128,7 @@ class MTPGO(TrajectoryModel):
         ode_hidden: int = 16,
         ode_layers: int = 1,
         u_limit: float = 10.0,
+        ode_init_gain: float = 0.01,
         edge_bandwidth: float = 20.0,
         dropout: float = 0.1,
         p0: float = 1e-5,
@@ -129,7 +138,8 @@ class MTPGO(TrajectoryModel):
     ) -> None:
         super().__init__()
         require_positive_int(pred_len=pred_len, hidden=hidden, n_modes=n_modes, n_gnn_layers=n_gnn_layers, heads=heads)
-        require_positive(dt=dt, edge_bandwidth=edge_bandwidth, p0=p0, pos_scale=pos_scale, vel_scale=vel_scale)
+        require_positive(dt=dt, edge_bandwidth=edge_bandwidth, p0=p0, pos_scale=pos_scale, vel_scale=vel_scale,
+                         ode_init_gain=ode_init_gain)
         if not 0 <= dropout < 1:
             raise ConfigError(f"mtpgo: dropout={dropout}: expected in [0, 1)")
         self.pred_len, self.dt, self.n_modes, self.hidden = int(pred_len), float(dt), int(n_modes), int(hidden)
@@ -155,6 +165,9 @@ class MTPGO(TrajectoryModel):
         self.rho = nn.Linear(hidden, n_modes)
         self.controller = nn.Linear(hidden, 2 * n_modes)
         self.motion = SecondOrderNeuralODE(hidden=ode_hidden, n_layers=ode_layers, vel_scale=vel_scale, u_limit=u_limit)
+        with torch.no_grad():
+            self.motion.weights[-1].mul_(ode_init_gain)
+            self.motion.biases[-1].mul_(ode_init_gain)
 
         g = torch.zeros(4, 2)
         g[0, 0] = g[1, 1] = 0.5 * self.dt**2
