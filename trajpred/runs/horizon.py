@@ -25,7 +25,7 @@ from trajpred.errors import TrajpredError
 from trajpred.report.layout import fmt_mean_std
 from trajpred.runs.record import RunRecord
 from trajpred.metrics.functional import _masked_errors, _norm2
-from trajpred.runs.load import load_run, read_config, split_batches
+from trajpred.runs.load import load_run, per_run, read_config, split_batches
 from trajpred.text_table import Column, render
 
 
@@ -91,13 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.every < 1:
         print(f"error: --every={args.every}: expected a positive number of steps", file=sys.stderr)
         return 2
-    curves, failed = {}, 0
-    for run_dir in args.run_dirs:
-        try:
-            curves[run_dir] = horizon_curve(run_dir, cache_dir=args.cache_dir)
-        except TrajpredError as err:
-            print(f"error: {err}", file=sys.stderr)
-            failed += 1
+    curves, failed = per_run(args.run_dirs, lambda run_dir: horizon_curve(run_dir, cache_dir=args.cache_dir))
     if curves:
         length = max(len(c) for c in curves.values())
         steps = sorted({*range(args.every - 1, length, args.every), length - 1})

@@ -18,9 +18,10 @@ import inspect
 
 import json
 import os
-from collections.abc import Iterator, Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import torch
 from torch import Tensor
@@ -34,6 +35,8 @@ from trajpred.errors import TrajpredError
 from trajpred.contract import Prediction
 from trajpred.run_settings import upgrade_system
 from trajpred.runs.record import RunRecord
+
+T = TypeVar("T")
 
 
 
@@ -261,6 +264,23 @@ def load_run(run_dir: str | Path, *, splits: Sequence[str] = ("test",), cache_di
     system.load_state_dict(state["state_dict"])
     system.eval()
     return LoadedRun(cfg, datamodule, system)
+
+
+def per_run(run_dirs: Sequence[str], compute: Callable[[str], T]) -> tuple[dict[str, T], int]:
+    """``compute(run_dir)`` for each run directory of a command line; a run that raises
+    :class:`TrajpredError` gets its one line on stderr (``error: ...``) and is left out.
+
+    Returns:
+        ``({run_dir: result}, number of runs that failed)``, in the order given.
+    """
+    results, failed = {}, 0
+    for run_dir in run_dirs:
+        try:
+            results[run_dir] = compute(run_dir)
+        except TrajpredError as err:
+            print(f"error: {err}", file=sys.stderr)
+            failed += 1
+    return results, failed
 
 
 # --- helpers shared by export and plot ---------------------------------------------------------------------------

@@ -26,7 +26,8 @@ from torch import Tensor
 
 from trajpred.contract import Prediction
 from trajpred.errors import TrajpredError
-from trajpred.runs.load import load_run, split_batches
+from trajpred.metrics.functional import _at_last, _masked_errors, _norm2
+from trajpred.runs.load import load_run, per_run, split_batches
 from trajpred.text_table import Column, render
 
 #: the sums :func:`mode_pick_update` accumulates; :func:`mode_pick_compute` divides them by ``n``.
@@ -48,10 +49,12 @@ def mode_pick_update(pred: Prediction, target: Tensor, mask: Tensor) -> dict[str
     m = mask.bool()
     agents = m.any(1)
     m, mu, prob, y = m[agents], pred.mode_mean[agents], pred.mode_prob[agents], target[agents, :, :2]
-    dist = torch.linalg.vector_norm(mu - y[:, None], dim=-1).masked_fill(~m[:, None], 0.0)  # [A', K, T]
-    ade = dist.sum(-1) / m.sum(-1, keepdim=True)  # [A', K]
-    last = (m.cumsum(1) == m.sum(1, keepdim=True)) & m  # each agent's last valid step
-    fde = (dist * last[:, None]).sum(-1)  # [A', K]
+    k = mu.shape[1]
+    # every mode as an agent of its own, agent-major, so the metrics' masked errors and last valid step apply
+    m_k = m.repeat_interleave(k, dim=0)
+    dist = _norm2(_masked_errors(mu.flatten(0, 1), y.repeat_interleave(k, dim=0), m_k))  # [A' K, T]
+    ade = (dist.sum(-1) / m_k.sum(-1)).view(-1, k)  # [A', K]
+    fde = _at_last(dist, m_k)[0].view(-1, k)
     pick = prob.argmax(1, keepdim=True)
     return {"n": int(agents.sum()), "ade": ade.gather(1, pick).sum().item(), "fde": fde.gather(1, pick).sum().item(),
             "min_ade": ade.min(1).values.sum().item(), "min_fde": fde.min(1).values.sum().item(),
@@ -88,15 +91,9 @@ def main(argv: list[str] | None = None) -> int:
                Column("min_ade", "minADE_K", ".3f"), Column("fde", "FDE (most probable)", ".3f"),
                Column("min_fde", "minFDE_K", ".3f"), Column("picked_best", "picks its best mode", ".3f"),
                Column("max_prob", "mean largest prob.", ".3f")]
-    rows, failed = [], 0
-    for run_dir in args.run_dirs:
-        try:
-            rows.append({**run_mode_pick(run_dir, cache_dir=args.cache_dir), "run": run_dir})
-        except TrajpredError as err:
-            print(f"error: {err}", file=sys.stderr)
-            failed += 1
-    if rows:
-        print(render(rows, columns))
+    results, failed = per_run(args.run_dirs, lambda run_dir: run_mode_pick(run_dir, cache_dir=args.cache_dir))
+    if results:
+        print(render([{**stats, "run": run_dir} for run_dir, stats in results.items()], columns))
     return 2 if failed else 0
 
 

@@ -30,7 +30,7 @@ from torch import Tensor
 
 from trajpred.contract import NODE_FEATURES
 from trajpred.errors import TrajpredError
-from trajpred.runs.load import load_run, split_batches
+from trajpred.runs.load import load_run, per_run, split_batches
 from trajpred.text_table import Column, render
 
 #: Speed bin edges (m/s): standing, slow, walking, fast (pedestrian scales; pass --edges for vehicles).
@@ -120,14 +120,9 @@ def main(argv: list[str] | None = None) -> int:
                Column("ade", "ADE", ".3f"), Column("ade_cv", "CV ADE", ".3f"),
                Column("ratio", "along-track", ".3f"), Column("ratio_true", "truth's", ".3f"),
                Column("along_heading", "along heading (m)", "+.3f"), Column("along_heading_true", "truth's (m)", "+.3f")]
-    rows, failed = [], 0
-    for run_dir in args.run_dirs:
-        try:
-            for row in run_breakdown(run_dir, edges=edges, cache_dir=args.cache_dir):
-                rows.append({**row, "run": run_dir, "bin": f"[{row['lo']:g}, {row['hi']:g})"})
-        except TrajpredError as err:
-            print(f"error: {err}", file=sys.stderr)
-            failed += 1
+    results, failed = per_run(args.run_dirs, lambda run_dir: run_breakdown(run_dir, edges=edges, cache_dir=args.cache_dir))
+    rows = [{**row, "run": run_dir, "bin": f"[{row['lo']:g}, {row['hi']:g})"}
+            for run_dir, bins in results.items() for row in bins]
     if rows:
         print(render(rows, columns))
     return 2 if failed else 0
