@@ -164,10 +164,8 @@ class MTPGO(TrajectoryModel):
         self.sigma_y = nn.Linear(hidden, n_modes)
         self.rho = nn.Linear(hidden, n_modes)
         self.controller = nn.Linear(hidden, 2 * n_modes)
-        self.motion = SecondOrderNeuralODE(hidden=ode_hidden, n_layers=ode_layers, vel_scale=vel_scale, u_limit=u_limit)
-        with torch.no_grad():
-            self.motion.weights[-1].mul_(ode_init_gain)
-            self.motion.biases[-1].mul_(ode_init_gain)
+        self.motion = SecondOrderNeuralODE(hidden=ode_hidden, n_layers=ode_layers, vel_scale=vel_scale, u_limit=u_limit,
+                                           out_gain=ode_init_gain)
 
         g = torch.zeros(4, 2)
         g[0, 0] = g[1, 1] = 0.5 * self.dt**2

@@ -226,12 +226,15 @@ class SecondOrderNeuralODE(nn.Module):
         n_layers: hidden layers of each MLP.
         vel_scale: velocity divisor (m/s).
         u_limit: input bound.
+        out_gain: the last layer's weights and biases start at ``out_gain`` x
+            ``nn.Linear``'s default init (small: ``f`` starts near 0, a constant velocity).
 
     Shapes:
         s: [N, 4]; u: [N, 2]; returns s_next [N, 4], F [N, 4, 4].
     """
 
-    def __init__(self, *, hidden: int = 16, n_layers: int = 1, vel_scale: float = 10.0, u_limit: float = 10.0) -> None:
+    def __init__(self, *, hidden: int = 16, n_layers: int = 1, vel_scale: float = 10.0, u_limit: float = 10.0,
+                 out_gain: float = 1.0) -> None:
         super().__init__()
         if hidden < 1 or n_layers < 0 or vel_scale <= 0 or u_limit <= 0:
             raise ConfigError(
@@ -247,6 +250,9 @@ class SecondOrderNeuralODE(nn.Module):
             bound = 1.0 / math.sqrt(a)  # nn.Linear's default init, per axis
             self.weights.append(nn.Parameter(torch.empty(2, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(2, b).uniform_(-bound, bound)))
+        with torch.no_grad():
+            self.weights[-1].mul_(out_gain)
+            self.biases[-1].mul_(out_gain)
 
     def clamp_input(self, u: Tensor) -> Tensor:
         return u.clamp(-self.u_limit, self.u_limit)
