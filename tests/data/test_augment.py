@@ -31,7 +31,7 @@ def two_agents():
 
 def test_quarter_turn_by_hand() -> None:
     d = two_agents()
-    r = rotate_sample(d, math.pi / 2)
+    r = rotate_sample(d, math.pi / 2, polar_context=True)
     # (x, y) -> (-y, x) for positions, velocities, accelerations.
     torch.testing.assert_close(r.x[0, 0, :6], torch.tensor([0.0, 1.0, 0.0, 2.0, -1.0, 0.0]), atol=1e-6, rtol=0)
     torch.testing.assert_close(r.x[1, 1, :6], torch.tensor([-3.0, 0.0, 1.0, 0.0, 0.0, 0.0]), atol=1e-6, rtol=0)
@@ -49,10 +49,10 @@ def test_quarter_turn_by_hand() -> None:
 
 def test_round_trip_and_norms() -> None:
     d = two_agents()
-    back = rotate_sample(rotate_sample(d, 0.7), -0.7)
+    back = rotate_sample(rotate_sample(d, 0.7, polar_context=True), -0.7, polar_context=True)
     torch.testing.assert_close(back.x, d.x, atol=1e-6, rtol=0)
     torch.testing.assert_close(back.y, d.y, atol=1e-6, rtol=0)
-    r = rotate_sample(d, -2.1)
+    r = rotate_sample(d, -2.1, polar_context=True)
     torch.testing.assert_close(r.x[..., :2].norm(dim=-1), d.x[..., :2].norm(dim=-1), atol=1e-6, rtol=0)
 
 
@@ -62,7 +62,26 @@ def test_constant_velocity_turns_with_the_scene() -> None:
     cv = ConstantVelocity(pred_len=3, dt=0.4)
     angle = 1.1
     rot = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
-    torch.testing.assert_close(cv(rotate_sample(d, angle)).mean, cv(d).mean @ rot.T, atol=1e-5, rtol=0)
+    torch.testing.assert_close(cv(rotate_sample(d, angle, polar_context=False)).mean, cv(d).mean @ rot.T, atol=1e-5, rtol=0)
+
+
+def test_context_without_an_angle_is_left_alone() -> None:
+    # ETH/UCY's context is 0 (no map): turning it would write the rotation angle into ctx1.
+    d = two_agents()
+    r = rotate_sample(d, 1.0, polar_context=False)
+    torch.testing.assert_close(r.x[..., 7:], d.x[..., 7:], atol=0, rtol=0)
+    assert float(r.x[0, 0, 6]) == pytest.approx(1.0)  # the heading still turns
+    torch.manual_seed(5)
+    angle = (torch.rand(()).item() * 2.0 - 1.0) * math.pi  # RandomRotation's draw after the same seed
+    wrap = lambda a: math.atan2(math.sin(a), math.cos(a))  # noqa: E731
+    torch.manual_seed(5)
+    eth = RandomRotation(source="eth_ucy")(d)
+    torch.manual_seed(5)
+    rnd = RandomRotation(source="round")(d)
+    torch.testing.assert_close(eth.x[..., 7:], d.x[..., 7:], atol=0, rtol=0)
+    assert float(eth.x[1, 1, 6]) == pytest.approx(wrap(3.0 + angle), abs=1e-6)
+    assert float(rnd.x[1, 1, 8]) == pytest.approx(wrap(1.5 + angle), abs=1e-6)  # round's polar angle turns
+    torch.testing.assert_close(rnd.x[..., :7], eth.x[..., :7], atol=0, rtol=0)
 
 
 def test_random_rotation_is_seeded_and_refuses_lanes() -> None:
@@ -98,3 +117,5 @@ def test_only_the_training_split_is_rotated(tmp_path: Path) -> None:
     got, ref = aug.datasets["train"][0], plain.datasets["train"][0]
     assert not torch.allclose(got.x[..., :2], ref.x[..., :2])
     torch.testing.assert_close(got.x[..., :2].norm(dim=-1), ref.x[..., :2].norm(dim=-1), atol=1e-5, rtol=0)
+    # no context on ETH/UCY, rotated or not (the angle must not reach the models)
+    assert bool((got.x[..., 7:] == 0).all()) and bool((ref.x[..., 7:] == 0).all())
