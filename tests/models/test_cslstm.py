@@ -13,9 +13,15 @@ PRED_LEN = 6
 SMALL = dict(input_embedding=8, encoder_hidden=16, decoder_hidden=32, dyn_embedding=8, conv_channels=16, conv_3x1_channels=4)
 
 
-def _model(seed=0, same_direction=True, **kw):
+def _model(seed=0, same_direction=True, cv_start=False, **kw):
+    """A small CS-LSTM; unless ``cv_start``, its mean rows get random weights so the structure tests see the mean."""
     torch.manual_seed(seed)
-    return CSLSTM(pred_len=PRED_LEN, dt=0.2, same_direction=same_direction, **{**SMALL, **kw}).eval()
+    model = CSLSTM(pred_len=PRED_LEN, dt=0.2, same_direction=same_direction, **{**SMALL, **kw}).eval()
+    if not cv_start:
+        with torch.no_grad():
+            model.op.weight[:2].normal_(0.0, 0.3)
+            model.op.bias[:2].normal_(0.0, 0.1)
+    return model
 
 
 def _cv_sample(last_pos, vel, obs_len=5):
@@ -55,6 +61,15 @@ def test_contract_shapes_and_spd_covariance(same_direction, scene_batch):
     assert torch.isfinite(pred.mean).all() and torch.isfinite(pred.cov).all()
     assert torch.equal(pred.cov, pred.cov.mT)
     assert torch.linalg.eigvalsh(pred.cov).min() > 0
+
+
+@pytest.mark.parametrize("same_direction", [True, False])
+def test_an_untrained_model_predicts_constant_velocity(same_direction):
+    sample = _cv_sample([[0.0, 0.0], [6.0, 1.0]], [[1.3, 0.4], [-0.8, 1.1]])
+    model = _model(same_direction=same_direction, cv_start=True)
+    with torch.no_grad():
+        pred = model(Batch.from_data_list([sample]))
+    torch.testing.assert_close(pred.mean, sample.y[..., :2], atol=1e-5, rtol=0)
 
 
 def test_paper_default_sizes():

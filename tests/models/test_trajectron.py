@@ -173,6 +173,19 @@ def test_latent_terms():
     assert model.logit_clip() == pytest.approx(0.05 + 4.95 / (1.0 + math.exp(-100.0 / 60.0)))
 
 
+def test_the_logit_clip_applies_in_training_only():
+    # Trajectron++ clips the latent's mean-zero logits while training only; at step 0 the clip is 0.05
+    model = _model(perturb=False)
+    raw = torch.linspace(-3.0, 3.0, K)[None] + 7.0  # mean 7, so centring matters too
+    centred = torch.linspace(-3.0, 3.0, K)[None]
+    c = model.logit_clip()
+    assert c == pytest.approx(0.05 + 4.95 / (1.0 + math.exp(5.0)))
+    model.train()
+    torch.testing.assert_close(model._log_probs(raw), torch.log_softmax(centred.clamp(-c, c), -1))
+    model.eval()
+    torch.testing.assert_close(model._log_probs(raw), torch.log_softmax(centred, -1))
+
+
 def test_samples_match_the_mixture_moments(scene):
     g = torch.Generator().manual_seed(0)
     batch = Batch.from_data_list([scene(n_nodes=2, obs_len=5, pred_len=PRED_LEN, generator=g)])

@@ -88,8 +88,8 @@ class CSLSTM(TrajectoryModel):
       Masked (not yet observed) steps leave the encoder state untouched.
     - The decoder predicts velocity residuals (times ``vel_scale``), integrated
       and added to the constant-velocity extrapolation of the last observed
-      state (adapted, as for every learned baseline here: an untrained model
-      starts near CV, and integrated residuals trained clearly faster than
+      state (adapted, as for every learned baseline here: the mean's output
+      rows start at zero, so an untrained model predicts constant velocity, and integrated residuals trained clearly faster than
       position offsets); standard deviations are ``softplus`` (the paper:
       ``exp``) plus ``min_std``, ``rho = (1 - 1e-3) tanh``, so the covariance
       is SPD and the NLL cannot overflow.
@@ -184,6 +184,11 @@ class CSLSTM(TrajectoryModel):
         self.soc_features = conv_3x1_channels * n_long * (grid[1] - 2)
         self.decoder = nn.LSTMCell(self.soc_features + dyn_embedding, decoder_hidden)
         self.op = nn.Linear(decoder_hidden, 5)
+        # the mean's rows start at 0: an untrained model predicts constant velocity exactly, as every learned row
+        # here does (PyTorch's default init gave residuals of O(0.1) x vel_scale, about 1 m/s: metres for walkers)
+        with torch.no_grad():
+            self.op.weight[:2].zero_()
+            self.op.bias[:2].zero_()
 
     def _frame(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """cos, sin of each agent's grid-frame angle in the sample frame ([A] each)."""

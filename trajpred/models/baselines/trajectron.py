@@ -301,8 +301,10 @@ class Trajectron(TrajectoryModel):
         return (self.tau_init - self.tau_final) * self.tau_decay_rate ** float(self.train_steps) + self.tau_final
 
     def _log_probs(self, logits: Tensor) -> Tensor:
-        c = self.logit_clip()
-        logits = (logits - logits.mean(-1, keepdim=True)).clamp(-c, c)
+        logits = logits - logits.mean(-1, keepdim=True)
+        if self.training:  # the clip keeps early training exploring; Trajectron++ clips in training only
+            c = self.logit_clip()
+            logits = logits.clamp(-c, c)
         return torch.log_softmax(logits, dim=-1)
 
     # ------------------------------------------------------------------ encoder
