@@ -27,3 +27,4 @@ cache_dir: ${cache_dir}
 # Random rotation of every training scene: held-out scenes walk in other directions
 # than the training scenes (HOTEL mostly along y). Validation and test are never rotated.
 augment_rotation: true
+rotation_angle_input: false  # true: a training sample's rotation angle is also an input (ctx1; 0 at test), as every ETH/UCY run before 20 Dec 2026 had

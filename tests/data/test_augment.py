@@ -31,7 +31,7 @@ def two_agents():
 
 def test_quarter_turn_by_hand() -> None:
     d = two_agents()
-    r = rotate_sample(d, math.pi / 2, polar_context=True)
+    r = rotate_sample(d, math.pi / 2, turn_ctx1=True)
     # (x, y) -> (-y, x) for positions, velocities, accelerations.
     torch.testing.assert_close(r.x[0, 0, :6], torch.tensor([0.0, 1.0, 0.0, 2.0, -1.0, 0.0]), atol=1e-6, rtol=0)
     torch.testing.assert_close(r.x[1, 1, :6], torch.tensor([-3.0, 0.0, 1.0, 0.0, 0.0, 0.0]), atol=1e-6, rtol=0)
@@ -49,10 +49,10 @@ def test_quarter_turn_by_hand() -> None:
 
 def test_round_trip_and_norms() -> None:
     d = two_agents()
-    back = rotate_sample(rotate_sample(d, 0.7, polar_context=True), -0.7, polar_context=True)
+    back = rotate_sample(rotate_sample(d, 0.7, turn_ctx1=True), -0.7, turn_ctx1=True)
     torch.testing.assert_close(back.x, d.x, atol=1e-6, rtol=0)
     torch.testing.assert_close(back.y, d.y, atol=1e-6, rtol=0)
-    r = rotate_sample(d, -2.1, polar_context=True)
+    r = rotate_sample(d, -2.1, turn_ctx1=True)
     torch.testing.assert_close(r.x[..., :2].norm(dim=-1), d.x[..., :2].norm(dim=-1), atol=1e-6, rtol=0)
 
 
@@ -62,13 +62,13 @@ def test_constant_velocity_turns_with_the_scene() -> None:
     cv = ConstantVelocity(pred_len=3, dt=0.4)
     angle = 1.1
     rot = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
-    torch.testing.assert_close(cv(rotate_sample(d, angle, polar_context=False)).mean, cv(d).mean @ rot.T, atol=1e-5, rtol=0)
+    torch.testing.assert_close(cv(rotate_sample(d, angle, turn_ctx1=False)).mean, cv(d).mean @ rot.T, atol=1e-5, rtol=0)
 
 
 def test_context_without_an_angle_is_left_alone() -> None:
     # ETH/UCY's context is 0 (no map): turning it would write the rotation angle into ctx1.
     d = two_agents()
-    r = rotate_sample(d, 1.0, polar_context=False)
+    r = rotate_sample(d, 1.0, turn_ctx1=False)
     torch.testing.assert_close(r.x[..., 7:], d.x[..., 7:], atol=0, rtol=0)
     assert float(r.x[0, 0, 6]) == pytest.approx(1.0)  # the heading still turns
     torch.manual_seed(5)
@@ -82,6 +82,20 @@ def test_context_without_an_angle_is_left_alone() -> None:
     assert float(eth.x[1, 1, 6]) == pytest.approx(wrap(3.0 + angle), abs=1e-6)
     assert float(rnd.x[1, 1, 8]) == pytest.approx(wrap(1.5 + angle), abs=1e-6)  # round's polar angle turns
     torch.testing.assert_close(rnd.x[..., :7], eth.x[..., :7], atol=0, rtol=0)
+
+
+def test_the_rotation_angle_as_an_input() -> None:
+    # ETH/UCY with angle_input: ctx1 = the drawn angle; 0 stays in unrotated samples; refused where ctx1 is polar
+    d = two_agents()
+    d.x[1, 1, 8] = 0.0  # no context, as on ETH/UCY
+    torch.manual_seed(2)
+    angle = (torch.rand(()).item() * 2.0 - 1.0) * math.pi
+    torch.manual_seed(2)
+    got = RandomRotation(source="eth_ucy", angle_input=True)(d)
+    torch.testing.assert_close(got.x[:, :, 8], torch.tensor([[angle, angle], [0.0, angle]]), atol=1e-6, rtol=0)
+    assert bool((got.x[..., 7] == 0).all())
+    with pytest.raises(ConfigError, match=r"data.rotation_angle_input=true with source 'round'.*polar angle"):
+        RandomRotation(source="round", angle_input=True)
 
 
 def test_random_rotation_is_seeded_and_refuses_lanes() -> None:

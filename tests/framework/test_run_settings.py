@@ -34,6 +34,15 @@ def test_a_setting_added_later_matches_old_runs_only_at_its_old_behaviour(tmp_pa
     assert changed_settings(OmegaConf.create({}), run) == ["model.hidden: 16 -> <absent>"]
 
 
+def test_eth_ucy_runs_from_before_the_rotation_fix_are_not_reused_as_runs_after_it(tmp_path):
+    # before 20 Dec 2026 ETH/UCY's rotation wrote its angle into ctx1: those runs are angle-input runs
+    run = _finished(tmp_path, data={"name": "eth_ucy_hotel", "augment_rotation": True})
+    fixed = OmegaConf.create({"data": {"name": "eth_ucy_hotel", "augment_rotation": True, "rotation_angle_input": False}})
+    assert changed_settings(fixed, run) == ["data.rotation_angle_input: True -> False"]
+    leaky = OmegaConf.create({"data": {"name": "eth_ucy_hotel", "augment_rotation": True, "rotation_angle_input": True}})
+    assert changed_settings(leaky, run) == []
+
+
 def test_a_removed_setting_matches_old_runs_only_at_what_the_code_does_now(tmp_path):
     assert AFTER_IT_WAS_REMOVED["compile"] is False
     (tmp_path / "eager").mkdir()

@@ -22,9 +22,8 @@ from trajpred.errors import ConfigError
 #: into nonsense), and an origin the context is measured from.
 ROTATABLE_SOURCES: tuple[str, ...] = ("eth_ucy", "round", "ind", "interaction")
 #: Sources whose ``ctx1`` is the polar angle around the scene centre, which turns
-#: with the frame. ETH/UCY has no context (both features 0): turning its 0 would
-#: write the augmentation's angle into every training sample and hand it to every
-#: model, which at test time reads 0, the unrotated training scenes' orientation.
+#: with the frame. ETH/UCY has no context (both features 0), so its ``ctx1`` stays 0,
+#: unless ``angle_input`` asks for it to carry the sample's rotation angle.
 POLAR_CONTEXT_SOURCES: tuple[str, ...] = ("round", "ind", "interaction")
 
 # (x, y) pairs that rotate as vectors, in node features and in the future.
@@ -43,13 +42,14 @@ def _rotate_pairs(t: torch.Tensor, pairs, cos: torch.Tensor, sin: torch.Tensor) 
     return out
 
 
-def rotate_sample(data: Data, angle: float, *, polar_context: bool) -> Data:
+def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
     """A copy of ``data`` rotated by ``angle`` (rad, counter-clockwise) about its frame origin.
 
     Positions, velocities and accelerations (observed and future) turn as
     vectors, the heading gains ``angle`` (wrapped to (-pi, pi]), and so does
-    ``ctx1`` where ``polar_context`` (it is the polar angle around the scene
-    centre, :data:`POLAR_CONTEXT_SOURCES`); distances (``edge_attr``), masks,
+    ``ctx1`` where ``turn_ctx1`` (it is the polar angle around the scene
+    centre, :data:`POLAR_CONTEXT_SOURCES`, or the rotation angle itself, see
+    :class:`RandomRotation`); distances (``edge_attr``), masks,
     static features and the other context are unchanged. Masked steps stay
     zero. ``origin``/``flip`` keep describing the unrotated frame: rotated
     samples are for training and are never exported.
@@ -58,7 +58,7 @@ def rotate_sample(data: Data, angle: float, *, polar_context: bool) -> Data:
     cos = torch.tensor(math.cos(angle), dtype=data.x.dtype)
     sin = torch.tensor(math.sin(angle), dtype=data.x.dtype)
     x = _rotate_pairs(data.x, _NODE_VECTORS, cos, sin)
-    for k in (_HEADING, _POLAR_ANGLE) if polar_context else (_HEADING,):
+    for k in (_HEADING, _POLAR_ANGLE) if turn_ctx1 else (_HEADING,):
         turned = data.x[..., k] + angle
         x[..., k] = torch.atan2(torch.sin(turned), torch.cos(turned))
     out.x = x * data.obs_mask[..., None].to(x.dtype)
@@ -75,20 +75,35 @@ class RandomRotation(BaseTransform):
 
     Args:
         source: the dataset's raw format; must be one of :data:`ROTATABLE_SOURCES`.
+        angle_input: (sources without context only, ETH/UCY) write the drawn
+            angle into ``ctx1``, which is 0 in the unrotated validation and test
+            samples: a model can then tell a rotated training sample's
+            orientation in the recording's own frame, as a model trained without
+            rotation can, and still sees every direction. ``False``: the models
+            see nothing of the rotation (invariance must be learnt). Every
+            ETH/UCY result here before 20 Dec 2026 trained as ``True`` (the
+            rotation turned the zero context as a polar angle).
     """
 
-    def __init__(self, *, source: str) -> None:
+    def __init__(self, *, source: str, angle_input: bool = False) -> None:
         if source not in ROTATABLE_SOURCES:
             raise ConfigError(
                 f"data.augment_rotation=true with source {source!r}: rotation needs a frame without "
                 f"lanes; expected one of {', '.join(ROTATABLE_SOURCES)}"
             )
+        if angle_input and source in POLAR_CONTEXT_SOURCES:
+            raise ConfigError(
+                f"data.rotation_angle_input=true with source {source!r}: its ctx1 holds the polar angle around "
+                f"the scene centre; the rotation angle can be an input only for sources without context "
+                f"({', '.join(s for s in ROTATABLE_SOURCES if s not in POLAR_CONTEXT_SOURCES)})"
+            )
         self.source = source
-        self.polar_context = source in POLAR_CONTEXT_SOURCES
+        self.angle_input = bool(angle_input)
+        self.turn_ctx1 = source in POLAR_CONTEXT_SOURCES or self.angle_input
 
     def forward(self, data: Data) -> Data:
         angle = (torch.rand(()).item() * 2.0 - 1.0) * math.pi
-        return rotate_sample(data, angle, polar_context=self.polar_context)
+        return rotate_sample(data, angle, turn_ctx1=self.turn_ctx1)
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(source={self.source!r})"
+        return f"{type(self).__name__}(source={self.source!r}, angle_input={self.angle_input})"

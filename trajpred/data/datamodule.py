@@ -67,6 +67,10 @@ class TrajectoryDataModule(L.LightningDataModule):
             by a random angle (:class:`~trajpred.data.augment.RandomRotation`);
             validation and test samples are never changed. Only for sources
             without lanes (ETH/UCY's default).
+        rotation_angle_input: with ``augment_rotation``, a training sample's
+            rotation angle is also an input (``ctx1``; 0 in validation and
+            test), for sources without context (ETH/UCY); see
+            :class:`~trajpred.data.augment.RandomRotation`.
         **protocol: fields of :class:`trajpred.data.protocol.Protocol`
             (``obs_len``, ``pred_len``, ``radius`` ...).
     """
@@ -85,6 +89,7 @@ class TrajectoryDataModule(L.LightningDataModule):
         preprocess_workers: int = 2,
         cache_dir: str = "data_cache",
         augment_rotation: bool = False,
+        rotation_angle_input: bool = False,
         **protocol,
     ) -> None:
         super().__init__()
@@ -109,7 +114,8 @@ class TrajectoryDataModule(L.LightningDataModule):
         self.cache_dir = Path(cache_dir)
         self.datasets: dict[str, ShardDataset] = {}
         # Built here so that a wrong source is refused before any preprocessing.
-        self.train_transform = RandomRotation(source=source) if augment_rotation else None
+        self.train_transform = (RandomRotation(source=source, angle_input=rotation_angle_input)
+                                if augment_rotation else None)
 
     @property
     def processed_dir(self) -> Path:
