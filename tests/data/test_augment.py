@@ -65,14 +65,19 @@ def test_constant_velocity_turns_with_the_scene() -> None:
     torch.testing.assert_close(cv(rotate_sample(d, angle, turn_ctx1=False)).mean, cv(d).mean @ rot.T, atol=1e-5, rtol=0)
 
 
+def _drawn_angle(seed: int) -> float:
+    """The angle RandomRotation draws right after ``torch.manual_seed(seed)``."""
+    torch.manual_seed(seed)
+    return (torch.rand(()).item() * 2.0 - 1.0) * math.pi
+
+
 def test_context_without_an_angle_is_left_alone() -> None:
     # ETH/UCY's context is 0 (no map): turning it would write the rotation angle into ctx1.
     d = two_agents()
     r = rotate_sample(d, 1.0, turn_ctx1=False)
     torch.testing.assert_close(r.x[..., 7:], d.x[..., 7:], atol=0, rtol=0)
     assert float(r.x[0, 0, 6]) == pytest.approx(1.0)  # the heading still turns
-    torch.manual_seed(5)
-    angle = (torch.rand(()).item() * 2.0 - 1.0) * math.pi  # RandomRotation's draw after the same seed
+    angle = _drawn_angle(5)
     wrap = lambda a: math.atan2(math.sin(a), math.cos(a))  # noqa: E731
     torch.manual_seed(5)
     eth = RandomRotation(source="eth_ucy")(d)
@@ -88,8 +93,7 @@ def test_the_rotation_angle_as_an_input() -> None:
     # ETH/UCY with angle_input: ctx1 = the drawn angle; 0 stays in unrotated samples; refused where ctx1 is polar
     d = two_agents()
     d.x[1, 1, 8] = 0.0  # no context, as on ETH/UCY
-    torch.manual_seed(2)
-    angle = (torch.rand(()).item() * 2.0 - 1.0) * math.pi
+    angle = _drawn_angle(2)
     torch.manual_seed(2)
     got = RandomRotation(source="eth_ucy", angle_input=True)(d)
     torch.testing.assert_close(got.x[:, :, 8], torch.tensor([[angle, angle], [0.0, angle]]), atol=1e-6, rtol=0)

@@ -15,22 +15,19 @@ from torch_geometric.data import Data
 from torch_geometric.transforms import BaseTransform
 
 from trajpred.contract import FUTURE_FEATURES, NODE_FEATURES
+from trajpred.data.preprocess import POLAR_CONTEXT_SOURCES
 from trajpred.errors import ConfigError
 
 #: Sources whose sample frame has no fixed direction: no lanes in the context
 #: features (highD's lane features and its driving-direction frame would turn
 #: into nonsense), and an origin the context is measured from.
 ROTATABLE_SOURCES: tuple[str, ...] = ("eth_ucy", "round", "ind", "interaction")
-#: Sources whose ``ctx1`` is the polar angle around the scene centre, which turns
-#: with the frame. ETH/UCY has no context (both features 0), so its ``ctx1`` stays 0,
-#: unless ``angle_input`` asks for it to carry the sample's rotation angle.
-POLAR_CONTEXT_SOURCES: tuple[str, ...] = ("round", "ind", "interaction")
 
 # (x, y) pairs that rotate as vectors, in node features and in the future.
 _NODE_VECTORS = tuple((NODE_FEATURES.index(a), NODE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
 _FUTURE_VECTORS = tuple((FUTURE_FEATURES.index(a), FUTURE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
 _HEADING = NODE_FEATURES.index("heading")
-_POLAR_ANGLE = NODE_FEATURES.index("ctx1")
+_CTX1 = NODE_FEATURES.index("ctx1")
 
 
 def _rotate_pairs(t: torch.Tensor, pairs, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
@@ -48,8 +45,9 @@ def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
     Positions, velocities and accelerations (observed and future) turn as
     vectors, the heading gains ``angle`` (wrapped to (-pi, pi]), and so does
     ``ctx1`` where ``turn_ctx1`` (it is the polar angle around the scene
-    centre, :data:`POLAR_CONTEXT_SOURCES`, or the rotation angle itself, see
-    :class:`RandomRotation`); distances (``edge_attr``), masks,
+    centre, :data:`~trajpred.data.preprocess.POLAR_CONTEXT_SOURCES`, or the
+    rotation angle itself, see :class:`RandomRotation`; ETH/UCY's is 0 and
+    stays 0 otherwise); distances (``edge_attr``), masks,
     static features and the other context are unchanged. Masked steps stay
     zero. ``origin``/``flip`` keep describing the unrotated frame: rotated
     samples are for training and are never exported.
@@ -58,7 +56,7 @@ def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
     cos = torch.tensor(math.cos(angle), dtype=data.x.dtype)
     sin = torch.tensor(math.sin(angle), dtype=data.x.dtype)
     x = _rotate_pairs(data.x, _NODE_VECTORS, cos, sin)
-    for k in (_HEADING, _POLAR_ANGLE) if turn_ctx1 else (_HEADING,):
+    for k in (_HEADING, _CTX1) if turn_ctx1 else (_HEADING,):
         turned = data.x[..., k] + angle
         x[..., k] = torch.atan2(torch.sin(turned), torch.cos(turned))
     out.x = x * data.obs_mask[..., None].to(x.dtype)

@@ -27,6 +27,10 @@ from trajpred.data.protocol import Protocol, known_scene_centre
 from trajpred.data.recording import AGENT_CLASSES, Recording
 from trajpred.errors import DataError
 
+#: Sources framed on their scene centre, whose context is the polar position around it: ``ctx0`` the distance,
+#: ``ctx1`` the angle. highD's context is its lane features; ETH/UCY has none (both 0).
+POLAR_CONTEXT_SOURCES: tuple[str, ...] = ("round", "ind", "interaction")
+
 SPLITS = ("train", "val", "test")
 
 
@@ -295,7 +299,7 @@ def preprocess_recording(rec: Recording, protocol: Protocol, *, index: int = 0) 
 
     heading_col = tr["heading"].to_numpy(np.float64)
     sin_h, cos_h = np.sin(heading_col), np.cos(heading_col)
-    if rec.source not in ("highd", "eth_ucy"):
+    if rec.source in POLAR_CONTEXT_SOURCES:
         # Every sample in the scene-centre frame, unflipped: each feature is a function of its track row
         # alone, so one table of them per row (and a zero row for the absent slots) is gathered once.
         centre = scene_centre(rec, protocol)

@@ -89,8 +89,9 @@ class CSLSTM(TrajectoryModel):
     - The decoder predicts velocity residuals (times ``vel_scale``), integrated
       and added to the constant-velocity extrapolation of the last observed
       state (adapted, as for every learned baseline here: the mean's output
-      rows start at zero, so an untrained model predicts constant velocity, and integrated residuals trained clearly faster than
-      position offsets); standard deviations are ``softplus`` (the paper:
+      rows start at zero, so an untrained model predicts constant velocity,
+      and integrated residuals trained clearly faster than position
+      offsets); standard deviations are ``softplus`` (the paper:
       ``exp``) plus ``min_std``, ``rho = (1 - 1e-3) tanh``, so the covariance
       is SPD and the NLL cannot overflow.
 
