@@ -18,6 +18,7 @@ model:
   context_dim: 0
   control_dim: 16
   n_modes: 1
+  agent_frame: false
 encoder:
   neighbours: false
   read_heading: false

@@ -15,6 +15,7 @@ model:
   context_dim: 0
   control_dim: 16
   n_modes: 3
+  agent_frame: false
 encoder:
   neighbours: false
   read_heading: true

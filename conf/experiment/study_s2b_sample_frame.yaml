@@ -14,6 +14,7 @@ model:
   context_dim: 0
   control_dim: 16
   n_modes: 1
+  agent_frame: false
 encoder:
   neighbours: true
   read_heading: true

@@ -12,3 +12,4 @@ relative_state: true  # dynamics on the state relative to the last observed posi
 comoving: false  # true: dynamics in the frame moving with the last observed velocity (damping relaxes towards constant velocity)
 context_dim: 0  # > 0: the encoder also infers a per-agent context the decoder reads at every step; 0: the paper's eq. 14
 n_modes: 1  # > 1: K initial controls with mode probabilities, each rolled out: a Gaussian mixture (model study s18); 1: the paper
+agent_frame: false  # true: encoder, dynamics, control and EKF in each agent's heading frame, rotation invariant by construction (model study s20)

@@ -39,6 +39,12 @@ from trajpred.models.softplus import inv_softplus
 
 
 
+def _to_frame(v: Tensor, frame: Tensor) -> Tensor:
+    """``R^T v``: 2-vectors [..., 2] into the frames ``(cos, sin)`` [..., 2] (broadcast)."""
+    c, s = frame[..., 0], frame[..., 1]
+    return torch.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], dim=-1)
+
+
 def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(d_in, hidden), nn.SiLU(), nn.Linear(hidden, d_out))
 
@@ -87,9 +93,13 @@ class _ControlDecoder(nn.Module, ABC):
             s = torch.tensor(noise_init_std)
             self.noise.bias[rows == cols] = inv_softplus(s)
 
-    def state_features(self, s: Tensor, s_ref: Tensor) -> Tensor:
-        """``[(p - p_ref)/pos_scale, v/vel_scale]``. Shapes: s, s_ref [A, 4] -> [A, 4]."""
-        return torch.cat([(s[:, :2] - s_ref[:, :2]) / self.pos_scale, s[:, 2:] / self.vel_scale], dim=-1)
+    def state_features(self, s: Tensor, s_ref: Tensor, frame: Tensor | None = None) -> Tensor:
+        """``[(p - p_ref)/pos_scale, v/vel_scale]``, both turned into each agent's own frame when ``frame``
+        (its ``(cos, sin)`` [A, 2]) is given. Shapes: s, s_ref [A, 4] -> [A, 4]."""
+        dp, v = s[:, :2] - s_ref[:, :2], s[:, 2:]
+        if frame is not None:
+            dp, v = _to_frame(dp, frame), _to_frame(v, frame)
+        return torch.cat([dp / self.pos_scale, v / self.vel_scale], dim=-1)
 
     def process_noise(self, u: Tensor) -> Tensor:
         """Process noise ``Q_t = L L^T + q_floor I`` from the control. Shapes: u [A, d_u] -> [A, 4, 4]."""
@@ -108,12 +118,13 @@ class _ControlDecoder(nn.Module, ABC):
 
     @abstractmethod
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
+          blocks: DenseBlocks | None = None, context: Tensor | None = None,
+          frame: Tensor | None = None) -> Tensor:
         """The control-evolution input ``g(s_t, u_t)`` [A, g_dim] of eq. 14."""
 
     def forward(self, s: Tensor, u: Tensor, *, s_ref: Tensor, edge_index: Tensor,
                 blocks: DenseBlocks | None = None, a3: Tensor | None = None,
-                context: Tensor | None = None) -> Tensor:
+                context: Tensor | None = None, frame: Tensor | None = None) -> Tensor:
         """One control step, eq. 14.
 
         Args:
@@ -131,11 +142,17 @@ class _ControlDecoder(nn.Module, ABC):
             context: the encoder's per-agent context ``c`` [A, context_dim],
                 constant over the rollout, read by ``MLP(u_t)`` beside
                 ``u_t``; required exactly when built with ``context_dim > 0``.
+            frame: each agent's heading frame ``(cos, sin)`` [A, 2]
+                (:class:`~trajpred.models.agent_frame.AgentFrame`): the node
+                features are then the agent's own displacement and velocity in
+                its frame, and an edge's offsets are turned into its target's
+                frame, so ``g`` is invariant to turning the scene. None: the
+                sample frame.
 
         Returns:
             ``u_{t+1}`` [A, d_u].
         """
-        g = self.g(s, u, s_ref, edge_index, blocks, context)
+        g = self.g(s, u, s_ref, edge_index, blocks, context, frame)
         if self.stable:
             g = torch.tanh(g)
         a3 = self.transition() if a3 is None else a3
@@ -208,8 +225,9 @@ class NoGraphControlDecoder(_ControlDecoder):
         self.mlp_u = _mlp(control_dim + context_dim, hidden, hidden)
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
-        return self.mlp_s(self.state_features(s, s_ref)) * self.mlp_u(self.control_features(u, context))
+          blocks: DenseBlocks | None = None, context: Tensor | None = None,
+          frame: Tensor | None = None) -> Tensor:
+        return self.mlp_s(self.state_features(s, s_ref, frame)) * self.mlp_u(self.control_features(u, context))
 
 
 class GraphControlDecoder(_ControlDecoder):
@@ -305,18 +323,27 @@ class GraphControlDecoder(_ControlDecoder):
         return q, self._distance_weight(dp).squeeze(-1), W[:, 4]
 
     def g(self, s: Tensor, u: Tensor, s_ref: Tensor, edge_index: Tensor,
-          blocks: DenseBlocks | None = None, context: Tensor | None = None) -> Tensor:
-        feat = self.state_features(s, s_ref)
+          blocks: DenseBlocks | None = None, context: Tensor | None = None,
+          frame: Tensor | None = None) -> Tensor:
+        feat = self.state_features(s, s_ref, frame)
         gate = self.mlp_u(self.control_features(u, context))
         if blocks is not None and self.dense_attention:
-            terms = self._dense_edge_terms(blocks.to_dense(s))
-            h_graph = blocks.to_nodes(gatv2_dense(self.gnn, blocks.to_dense(feat), None, blocks.valid,
-                                                  edge_terms=terms))
-            return torch.cat([F.silu(h_graph), self.mlp_s(feat)], dim=-1) * gate
+            sd, valid = blocks.to_dense(s), blocks.valid
+            if frame is None:
+                h = gatv2_dense(self.gnn, blocks.to_dense(feat), None, valid, edge_terms=self._dense_edge_terms(sd))
+            else:  # offsets turned into each target's frame: no longer a difference of per-node projections
+                fd = blocks.to_dense(frame).unsqueeze(2)  # [S, i, 1, 2]
+                dp = _to_frame(sd[..., :2].unsqueeze(1) - sd[..., :2].unsqueeze(2), fd)  # [S, i, j, 2]
+                dv = _to_frame(sd[..., 2:].unsqueeze(1) - sd[..., 2:].unsqueeze(2), fd)
+                h = gatv2_dense(self.gnn, blocks.to_dense(feat), self._edge_features(dp, dv), valid)
+            return torch.cat([F.silu(blocks.to_nodes(h)), self.mlp_s(feat)], dim=-1) * gate
         n = s.shape[0]
         loops = torch.arange(n, device=s.device).expand(2, n)
         ei = torch.cat([edge_index, loops], dim=1)
         src, dst = ei
-        edge_feat = self._edge_features(s[src, :2] - s[dst, :2], s[src, 2:] - s[dst, 2:])
+        dp, dv = s[src, :2] - s[dst, :2], s[src, 2:] - s[dst, 2:]
+        if frame is not None:
+            dp, dv = _to_frame(dp, frame[dst]), _to_frame(dv, frame[dst])
+        edge_feat = self._edge_features(dp, dv)
         h_graph = F.silu(self.gnn(feat, ei, edge_feat))
         return torch.cat([h_graph, self.mlp_s(feat)], dim=-1) * gate

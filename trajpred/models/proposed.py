@@ -14,6 +14,7 @@ from torch import Tensor, nn
 
 from trajpred.contract import STATE_DIM, TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
+from trajpred.models.agent_frame import AgentFrame
 from trajpred.models.arguments import require_non_negative, require_positive, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.ekf import covariance_rollout, position_covariance
@@ -89,6 +90,20 @@ class ProposedModel(TrajectoryModel):
             folded into the batch, so in the decoder's graph an agent's mode
             ``k`` meets its neighbours' mode ``k``. An extension beyond the
             paper's single Gaussian (model study s18); 1: the paper.
+        agent_frame: (needs ``relative_state``, and an encoder that reads each
+            agent's own relative history only: ``encoder.relative=true``,
+            ``encoder.neighbours=false``) run everything in each agent's
+            heading frame (:class:`~trajpred.models.agent_frame.AgentFrame`:
+            origin at its last observed position, x axis along its last
+            observed heading): the encoder reads the history turned into it,
+            the dynamics, control and EKF roll out in it, and the decoder's
+            graph turns each edge's offsets into its target's frame. The
+            prediction then turns with a turned scene whatever the weights
+            (tested to 1e-4 m): every direction shares what is learned, with
+            no rotation augmentation, and the damping and the process noise
+            act along and across the agent's heading. Context features stay
+            in the scene frame. An extension beyond the paper (model study
+            s20); ``False``: the sample frame.
 
     Shapes (A = batch.num_nodes, T = pred_len, K = n_modes):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -115,6 +130,7 @@ class ProposedModel(TrajectoryModel):
         comoving: bool = False,
         context_dim: int = 0,
         n_modes: int = 1,
+        agent_frame: bool = False,
     ) -> None:
         super().__init__()
         require_positive_int(pred_len=pred_len, control_dim=control_dim, n_modes=n_modes)
@@ -145,6 +161,15 @@ class ProposedModel(TrajectoryModel):
                 "dynamics.max_turn_rate needs model.comoving=false (the turn rotates the agent's velocity; in the "
                 "co-moving frame the state holds only its deviation from the last observed one)"
             )
+        self.agent_frame = bool(agent_frame)
+        graph = getattr(self.encoder, "graph", None)  # the Mamba encoders' graph encoder
+        if self.agent_frame and not (relative_state and graph is not None and graph.relative
+                                     and not graph.neighbours):
+            raise ConfigError(
+                "model.agent_frame=true needs model.relative_state=true, encoder.relative=true and "
+                "encoder.neighbours=false (an agent reads its own history only, in its own frame; the decoder's "
+                "graph turns neighbours into it)"
+            )
         if getattr(self.dynamics, "velocity_command", False) and not self.comoving:
             raise ConfigError(
                 "dynamics.structure=velocity needs model.comoving=true (the control commands the deviation from the "
@@ -157,8 +182,9 @@ class ProposedModel(TrajectoryModel):
         check_current_state(obs_mask)
         ptr = layout_ptr(batch, x)
         layout = DenseBlocks.from_ptr(ptr)
+        frame = AgentFrame.from_history(x) if self.agent_frame else None
         inferred = self.encoder(
-            x=x,
+            x=x if frame is None else frame.history_to_agent(x, obs_mask),
             obs_mask=obs_mask,
             static=batch.static,
             edge_index=batch.edge_index,
@@ -176,13 +202,14 @@ class ProposedModel(TrajectoryModel):
             # Modes folded into the batch, mode-major (row k A + a): each mode is a copy of the scene.
             u = u.view(n_agents, k_modes, d_u).transpose(0, 1).reshape(k_modes * n_agents, d_u)
             s_ref = s_ref.repeat(k_modes, 1)
+            frame = None if frame is None else frame.repeat(k_modes)
             context = None if context is None else context.repeat(k_modes, 1)
             shift = n_agents * torch.arange(k_modes, device=x.device)
             last_edges = (last_edges[:, None, :] + shift[None, :, None]).flatten(1)
             layout = DenseBlocks.from_ptr(torch.cat([(ptr[:-1][None] + shift[:, None]).flatten(),
                                                      ptr.new_tensor([k_modes * n_agents])]))
         blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
-        state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks)
+        state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks, frame)
         extras = {"u": u_all, "Q": Q_all, "state": state, "P": P_all}
         if k_modes == 1:
             return Prediction(mean=state[..., :2], cov=position_covariance(P_all), extras=extras)
@@ -193,14 +220,21 @@ class ProposedModel(TrajectoryModel):
         return pred
 
     def _rollout(self, s_ref: Tensor, u: Tensor, context: Tensor | None, last_edges: Tensor,
-                 blocks: DenseBlocks | None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """Roll the dynamics, the control evolution and the EKF out from ``s_ref`` [A, 4] and ``u_0`` [A, d_u].
+                 blocks: DenseBlocks | None, frame: AgentFrame | None = None,
+                 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Roll the dynamics, the control evolution and the EKF out from ``s_ref`` [A, 4] and ``u_0`` [A, d_u],
+        in each agent's ``frame`` where one is given.
 
         Returns the sample-frame states [A, T, 4], the controls driving each step [A, T, d_u], the process
-        noise [A, T, 4, 4] and the state covariances [A, T, 4, 4].
+        noise [A, T, 4, 4] and the state covariances [A, T, 4, 4] (both in the sample frame).
         """
-        offset = self._frame_offset(s_ref)
-        s = s_ref - offset(0)
+        if frame is None:
+            start, to_sample, rotation = s_ref, (lambda s: s), None
+        else:  # the agent-frame state relative to the frame's origin: (0, R^T v_0)
+            start = torch.cat([torch.zeros_like(s_ref[:, :2]), frame.vectors_to_agent(s_ref[:, 2:])], dim=-1)
+            to_sample, rotation = frame.states_to_sample, frame.rotation()
+        offset = self._frame_offset(start)
+        s = start - offset(0)
         a3 = self.decoder.transition()  # constant over the rollout (with `stable`, a spectral norm: one SVD, not T)
         states, controls, jacobians = [], [], []
         for k in range(self.pred_len):
@@ -208,16 +242,20 @@ class ProposedModel(TrajectoryModel):
             states.append(s_next + offset(k + 1))
             controls.append(u)
             jacobians.append(F)
-            if k + 1 < self.pred_len:
-                u = self.decoder(s + offset(k), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks, a3=a3,
-                                 context=context)
+            if k + 1 < self.pred_len:  # the decoder's graph compares agents: it reads sample-frame states
+                u = self.decoder(to_sample(s + offset(k)), u, s_ref=s_ref, edge_index=last_edges, blocks=blocks,
+                                 a3=a3, context=context, frame=rotation)
             s = s_next
         # The covariance never feeds back into the mean: its recursion runs after the mean's, the process
         # noise of all steps in one batch.
         u_all = torch.stack(controls, dim=1)  # [A, T, d_u]
         Q_all = self.decoder.process_noise(u_all.flatten(0, 1)).view(*u_all.shape[:2], STATE_DIM, STATE_DIM)
         P_all = covariance_rollout(torch.stack(jacobians, dim=1), Q_all, p0=self.p0)
-        return torch.stack(states, dim=1), u_all, Q_all, P_all
+        state = torch.stack(states, dim=1)
+        if frame is not None:
+            state, Q_all, P_all = (to_sample(state), frame.covariances_to_sample(Q_all),
+                                   frame.covariances_to_sample(P_all))
+        return state, u_all, Q_all, P_all
 
     def _frame_offset(self, s_ref: Tensor) -> Callable[[int], Tensor]:
         """``k -> `` the sample-frame state of the dynamics' origin at step ``k`` [A, 4] (zero unless relative)."""
