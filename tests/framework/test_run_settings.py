@@ -26,6 +26,11 @@ def test_a_setting_added_later_matches_old_runs_only_at_its_old_behaviour(tmp_pa
     assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "comoving": True}}), run) == [
         "model.comoving: False -> True"
     ]
+    # a proposed-model run from before the agent frame is a sample-frame run (model study s20)
+    assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "agent_frame": False}}), run) == []
+    assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "agent_frame": True}}), run) == [
+        "model.agent_frame: False -> True"
+    ]
     # a new key without a recorded old behaviour is a different run
     assert changed_settings(OmegaConf.create({"model": {"hidden": 16, "width": 3}}), run) == [
         "model.width: <absent> -> 3"
