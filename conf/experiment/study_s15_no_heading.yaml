@@ -19,6 +19,7 @@ model:
   control_dim: 16
   n_modes: 1
   agent_frame: false
+  infer_start_velocity: false
 encoder:
   neighbours: false
   read_heading: false

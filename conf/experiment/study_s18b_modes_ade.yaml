@@ -16,6 +16,7 @@ model:
   control_dim: 16
   n_modes: 3
   agent_frame: false
+  infer_start_velocity: false
 encoder:
   neighbours: false
   read_heading: true

@@ -18,6 +18,7 @@ model:
   control_dim: 16
   n_modes: 1
   agent_frame: true
+  infer_start_velocity: false
 encoder:
   neighbours: false
   read_heading: true

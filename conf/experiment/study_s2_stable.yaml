@@ -14,6 +14,7 @@ model:
   control_dim: 16
   n_modes: 1
   agent_frame: false
+  infer_start_velocity: false
 encoder:
   neighbours: true
   read_heading: true

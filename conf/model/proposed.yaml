@@ -13,3 +13,4 @@ comoving: false  # true: dynamics in the frame moving with the last observed vel
 context_dim: 0  # > 0: the encoder also infers a per-agent context the decoder reads at every step; 0: the paper's eq. 14
 n_modes: 1  # > 1: K initial controls with mode probabilities, each rolled out: a Gaussian mixture (model study s18); 1: the paper
 agent_frame: false  # true: encoder, dynamics, control and EKF in each agent's heading frame, rotation invariant by construction (model study s20)
+infer_start_velocity: false  # true: the encoder also infers a correction of the last observed velocity the rollout starts from (model study s21)

@@ -147,3 +147,47 @@ def test_agent_frame_needs_an_encoder_that_reads_only_the_agent():
         ProposedModel(encoder=functools.partial(enc, neighbours=True), relative_state=True, **kw)
     with pytest.raises(ConfigError, match="agent_frame"):
         ProposedModel(encoder=functools.partial(enc, neighbours=False), relative_state=False, **kw)
+
+
+def _with_start_velocity(*, agent_frame: bool) -> ProposedModel:
+    torch.manual_seed(0)
+    return ProposedModel(
+        encoder=functools.partial(MixedMambaEncoder, hidden=16, heads=2, relative=True, neighbours=False),
+        decoder=functools.partial(GraphControlDecoder, hidden=16, heads=2, stable=True),
+        dynamics=functools.partial(LinearSSMDynamics, structure="kinematic"),
+        pred_len=PRED_LEN, dt=0.2, control_dim=8, relative_state=True, agent_frame=agent_frame,
+        infer_start_velocity=True,
+    ).eval()
+
+
+@pytest.mark.parametrize("agent_frame", [False, True])
+def test_inferred_start_velocity_starts_at_the_measured_one(agent_frame, scene_batch):
+    """At init the correction is 0: the same weights without it give the same prediction."""
+    model = _with_start_velocity(agent_frame=agent_frame)
+    plain = _model(agent_frame=agent_frame)
+    state = {k: v for k, v in model.state_dict().items()}
+    state["encoder.head.weight"] = state["encoder.head.weight"][:8]
+    state["encoder.head.bias"] = state["encoder.head.bias"][:8]
+    plain.load_state_dict(state)
+    assert model.encoder.head.weight[8:].abs().max() == 0
+    batch = _agents_keep_a_heading(scene_batch(3, seed=2, pred_len=PRED_LEN))
+    with torch.no_grad():
+        torch.testing.assert_close(model(batch).mean, plain(batch).mean, atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("agent_frame", [False, True])
+def test_inferred_start_velocity_moves_the_first_step(agent_frame, scene_batch):
+    """The first Euler step moves the position by ``dt v`` plus the control's share, which the correction leaves
+    alone: a correction of 0.1 vel_scale along x (the agent's heading in its frame) moves the first position by
+    exactly ``dt dv``."""
+    model = _with_start_velocity(agent_frame=agent_frame)
+    batch = _agents_keep_a_heading(scene_batch(3, seed=2, pred_len=PRED_LEN))
+    with torch.no_grad():
+        measured = model(batch).mean[:, 0]
+        model.encoder.head.bias[8] = 0.1
+        corrected = model(batch).mean[:, 0]
+    dv = torch.zeros(batch.num_nodes, 2)
+    dv[:, 0] = 0.1 * model.decoder.vel_scale
+    if agent_frame:
+        dv = AgentFrame.from_history(batch.x).vectors_to_sample(dv)
+    torch.testing.assert_close(corrected - measured, 0.2 * dv, atol=1e-5, rtol=0)

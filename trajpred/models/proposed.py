@@ -104,6 +104,16 @@ class ProposedModel(TrajectoryModel):
             act along and across the agent's heading. Context features stay
             in the scene frame. An extension beyond the paper (model study
             s20); ``False``: the sample frame.
+        infer_start_velocity: the encoder also infers a correction ``dv``
+            of the last observed velocity (its head outputs ``[... || dv ||
+            c]``, ``dv`` in units of the decoder's ``vel_scale``, zero at
+            init), and the rollout starts from ``(p_0, v_0 + dv)``: a learned
+            filter of the measured start. The velocity of the sample contract
+            is a finite difference of positions; for a pedestrian who stands
+            it is measurement noise, which an Euler step extrapolates at the
+            first step whatever the control. With ``agent_frame``, ``dv`` is
+            in the agent's frame. An extension beyond the paper (model study
+            s21); ``False``: the measured state.
 
     Shapes (A = batch.num_nodes, T = pred_len, K = n_modes):
         forward(batch) -> Prediction with ``mean`` [A, T, 2], ``cov`` [A, T, 2, 2]
@@ -131,6 +141,7 @@ class ProposedModel(TrajectoryModel):
         context_dim: int = 0,
         n_modes: int = 1,
         agent_frame: bool = False,
+        infer_start_velocity: bool = False,
     ) -> None:
         super().__init__()
         require_positive_int(pred_len=pred_len, control_dim=control_dim, n_modes=n_modes)
@@ -139,14 +150,24 @@ class ProposedModel(TrajectoryModel):
         self.context_dim = int(context_dim)  # the decoder checks it
         self.n_modes = int(n_modes)
         self.n_logits = self.n_modes if self.n_modes > 1 else 0  # one mode needs no probability
+        self.n_start = 2 if infer_start_velocity else 0  # the velocity correction's outputs
         self.encoder = encoder(in_features=node_features, static_features=static_features,
-                               out_features=self.n_modes * control_dim + self.n_logits + self.context_dim)
+                               out_features=self.n_modes * control_dim + self.n_logits + self.n_start
+                               + self.context_dim)
         if self.n_modes > 1 and getattr(self.encoder, "zero_head", False):
             raise ConfigError(
                 f"model.n_modes={self.n_modes} needs encoder.zero_head=false: with a zero head every mode starts "
                 "from the same control and winner-takes-all training never separates them"
             )
         self.decoder = decoder(control_dim=control_dim, context_dim=self.context_dim)
+        if self.n_start:
+            head = getattr(self.encoder, "head", None)
+            if not isinstance(head, nn.Linear):
+                raise ConfigError("model.infer_start_velocity=true needs an encoder with a linear output head")
+            first = self.n_modes * control_dim + self.n_logits
+            with torch.no_grad():  # the correction starts at 0: the measured state, as without it
+                head.weight[first:first + self.n_start].zero_()
+                head.bias[first:first + self.n_start].zero_()
         self.dynamics = dynamics(control_dim=control_dim)
         self.pred_len = int(pred_len)
         self.dt = float(dt)
@@ -196,6 +217,8 @@ class ProposedModel(TrajectoryModel):
         u = inferred[:, : k_modes * d_u]
         logits = inferred[:, k_modes * d_u : k_modes * d_u + self.n_logits]
         context = inferred[:, inferred.shape[1] - self.context_dim :] if self.context_dim else None
+        first = k_modes * d_u + self.n_logits
+        dv = inferred[:, first:first + self.n_start] * self.decoder.vel_scale if self.n_start else None
         s_ref = x[:, -1, :4]
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
         if k_modes > 1:
@@ -203,13 +226,14 @@ class ProposedModel(TrajectoryModel):
             u = u.view(n_agents, k_modes, d_u).transpose(0, 1).reshape(k_modes * n_agents, d_u)
             s_ref = s_ref.repeat(k_modes, 1)
             frame = None if frame is None else frame.repeat(k_modes)
+            dv = None if dv is None else dv.repeat(k_modes, 1)
             context = None if context is None else context.repeat(k_modes, 1)
             shift = n_agents * torch.arange(k_modes, device=x.device)
             last_edges = (last_edges[:, None, :] + shift[None, :, None]).flatten(1)
             layout = DenseBlocks.from_ptr(torch.cat([(ptr[:-1][None] + shift[:, None]).flatten(),
                                                      ptr.new_tensor([k_modes * n_agents])]))
         blocks = layout if layout.pays_off(last_edges.shape[1]) else None  # else the decoder uses the edge list
-        state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks, frame)
+        state, u_all, Q_all, P_all = self._rollout(s_ref, u, context, last_edges, blocks, frame, dv)
         extras = {"u": u_all, "Q": Q_all, "state": state, "P": P_all}
         if k_modes == 1:
             return Prediction(mean=state[..., :2], cov=position_covariance(P_all), extras=extras)
@@ -220,10 +244,11 @@ class ProposedModel(TrajectoryModel):
         return pred
 
     def _rollout(self, s_ref: Tensor, u: Tensor, context: Tensor | None, last_edges: Tensor,
-                 blocks: DenseBlocks | None, frame: AgentFrame | None = None,
+                 blocks: DenseBlocks | None, frame: AgentFrame | None = None, dv: Tensor | None = None,
                  ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Roll the dynamics, the control evolution and the EKF out from ``s_ref`` [A, 4] and ``u_0`` [A, d_u],
-        in each agent's ``frame`` where one is given.
+        in each agent's ``frame`` where one is given, from the velocity corrected by ``dv`` [A, 2] (in that
+        frame) where one is given.
 
         Returns the sample-frame states [A, T, 4], the controls driving each step [A, T, d_u], the process
         noise [A, T, 4, 4] and the state covariances [A, T, 4, 4] (both in the sample frame).
@@ -233,6 +258,8 @@ class ProposedModel(TrajectoryModel):
         else:  # the agent-frame state relative to the frame's origin: (0, R^T v_0)
             start = torch.cat([torch.zeros_like(s_ref[:, :2]), frame.vectors_to_agent(s_ref[:, 2:])], dim=-1)
             to_sample, rotation = frame.states_to_sample, frame.rotation()
+        if dv is not None:
+            start = torch.cat([start[:, :2], start[:, 2:] + dv], dim=-1)
         offset = self._frame_offset(start)
         s = start - offset(0)
         a3 = self.decoder.transition()  # constant over the rollout (with `stable`, a spectral norm: one SVD, not T)
