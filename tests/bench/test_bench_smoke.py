@@ -48,7 +48,8 @@ def test_bench_model_quick(tmp_path, capsys):
     result = bench_model.main(["--quick", "--out", str(out)])
 
     rows = {r["model"]: r for r in result["models"]}
-    expected = {f"{e}/{d}/{y}" for e, d, y in bench_model.COMBOS} | set(bench_model.BASELINES)
+    expected = ({f"{e}/{d}/{y}" for e, d, y in bench_model.COMBOS} | set(bench_model.BASELINES)
+                | set(bench_model.VARIANTS))
     assert set(rows) == expected and len(bench_model.COMBOS) == 8
     for name, row in rows.items():
         _positive_finite(row, ("latency_ms", "latency_p90_ms", "batched_ms_per_scene"))

@@ -3,7 +3,8 @@
 ``python -m trajpred.bench.model [--quick] [--data sim_round] [--threads N] [--compile] [--out results.json]``
 
 For each of the 8 encoder x decoder x dynamics combinations of the proposed
-model (composed from ``conf/`` with Hydra, exactly as ``run.py`` would), on a
+model and H8's options in :data:`VARIANTS` (composed from ``conf/`` with
+Hydra, exactly as ``run.py`` would), on a
 synthetic batch of 128 samples x 11 agents built with
 :func:`trajpred.data.synthetic.highway_batch`:
 
@@ -77,6 +78,10 @@ ENCODERS = ("mixed", "single")
 DECODERS = ("graph", "nograph")
 DYNAMICS = ("ssm", "koopman")
 COMBOS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(ENCODERS, DECODERS, DYNAMICS))
+#: Options of H8 (mixed/graph/ssm) beyond its defaults, each benchmarked as its own row: label -> overrides.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "mixed/graph/ssm, agent frame (s20)": ("model.agent_frame=true",),
+}
 #: Every Table-1 baseline (paper order), each benchmarked with its default config.
 BASELINES: tuple[str, ...] = tuple(key for key in TABLE1_ROWS if key != "proposed")
 
@@ -194,30 +199,34 @@ def make_train_step(net: torch.nn.Module, batch, params: list, *, name: str, syn
 # --------------------------------------------------------------------------- one model
 
 
-def _label(model: str, encoder: str | None, decoder: str | None, dynamics: str | None) -> str:
-    """A benchmark row's name: the baseline's, or the proposed model's parts."""
+def _label(model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
+           variant: str | None = None) -> str:
+    """A benchmark row's name: the baseline's, the proposed model's parts, or one of :data:`VARIANTS`."""
+    if variant is not None:
+        return variant
     return model if model != "proposed" else f"{encoder}/{decoder}/{dynamics}"
 
 
 def _bench_model(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
-                 sizes: Sizes) -> tuple[torch.nn.Module, int, int, float]:
+                 sizes: Sizes, variant: str | None = None) -> tuple[torch.nn.Module, int, int, float]:
     """The model as ``run.py`` composes it (seed 0) and the data's ``obs_len``, ``pred_len`` and step (s)."""
     torch.manual_seed(0)
+    extra = VARIANTS[variant] if variant is not None else ()
     cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
-                               dynamics=dynamics or "ssm", overrides=model_overrides(sizes, model))
+                               dynamics=dynamics or "ssm", overrides=(*model_overrides(sizes, model), *extra))
     return build_model(cfg), int(cfg.data.obs_len), int(cfg.data.pred_len), 1.0 / float(cfg.data.sample_rate)
 
 
 def bench_one(*, data: str, model: str, encoder: str | None, decoder: str | None, dynamics: str | None,
-              sizes: Sizes) -> dict:
+              sizes: Sizes, variant: str | None = None) -> dict:
     """All measurements of one model, in this process (at the current torch thread count)."""
     net, obs_len, pred_len, dt = _bench_model(data=data, model=model, encoder=encoder, decoder=decoder,
-                                              dynamics=dynamics, sizes=sizes)
+                                              dynamics=dynamics, sizes=sizes, variant=variant)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     net.to(device)
     params = [p for p in net.parameters() if p.requires_grad]
     row: dict[str, object] = {
-        "model": _label(model, encoder, decoder, dynamics),
+        "model": _label(model, encoder, decoder, dynamics, variant),
         "kind": model, "encoder": encoder, "decoder": decoder, "dynamics": dynamics,
         "params": sum(p.numel() for p in params),
         "batch_samples": sizes.batch_samples, "nodes": sizes.nodes, "obs_len": obs_len, "pred_len": pred_len,
@@ -370,6 +379,8 @@ def _run(*, data: str, combos, baselines, sizes: Sizes, log) -> dict:
     log(machine_line(info))
     t0 = time.perf_counter()
     specs = [{"model": "proposed", "encoder": e, "decoder": d, "dynamics": y} for e, d, y in combos]
+    specs += [{"model": "proposed", "encoder": "mixed", "decoder": "graph", "dynamics": "ssm", "variant": v}
+              for v in VARIANTS]
     specs += [{"model": b, "encoder": None, "decoder": None, "dynamics": None} for b in baselines]
     rows = []
     for spec in specs:
