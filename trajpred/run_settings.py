@@ -35,10 +35,10 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.comoving": False,
     "model.context_dim": 0,
     "model.dynamics.damping_init": None,
-    "model.infer_start_velocity": False,
     "model.dynamics.max_turn_rate": None,
     "model.encoder.neighbours": True,
     "model.encoder.read_heading": True,
+    "model.infer_start_velocity": False,
     "model.read_heading": True,
     "system.nll_trains_mean": True,
 }

@@ -88,16 +88,29 @@ def _rotation(angle: float) -> torch.Tensor:
 
 
 def _agents_keep_a_heading(batch):
-    # the synthetic scenes' agents drive at tens of m/s: make the decoder's graph see neighbours within reach
+    # the synthetic scenes' agents sit tens of metres apart: bring them within the distance weight's bandwidth
     batch.x[..., :2] *= 0.05
     batch.y[..., :2] *= 0.05
     return batch
+
+
+def _loud_decoder(model: ProposedModel) -> ProposedModel:
+    """At init the decoder's graph moves the mean by ~3e-5 m, below the invariance tolerance: amplify it so
+    that an edge left in the sample frame shows (it then breaks the invariance by ~5e-2 m)."""
+    g = torch.Generator().manual_seed(7)
+    with torch.no_grad():
+        model.decoder.B3.mul_(20.0)
+        for p in model.decoder.gnn.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=g))
+    return model
 
 
 @pytest.mark.parametrize("graph,dense_attention,n_modes", [(True, True, 1), (True, False, 1), (False, True, 1),
                                                            (True, True, 3)])
 def test_prediction_turns_with_a_turned_scene(graph, dense_attention, n_modes, scene_batch):
     model = _model(agent_frame=True, graph=graph, dense_attention=dense_attention, n_modes=n_modes)
+    if graph:
+        model = _loud_decoder(model)
     batch = _agents_keep_a_heading(scene_batch(3, seed=2, pred_len=PRED_LEN))
     angle = 2.1
     r = _rotation(angle)
@@ -123,6 +136,20 @@ def test_the_sample_frame_model_does_not_turn_with_the_scene(scene_batch):
     with torch.no_grad():
         base, turned = model(batch), model(rotate_sample(batch, 2.1, turn_ctx1=False))
     assert (turned.mean - base.mean @ r.T).abs().max() > 1e-3
+
+
+def test_dense_blocks_and_edge_list_turn_edges_into_the_same_frame(scene_batch):
+    """Turning edges into the source's frame would be invariant too; the two paths agree only if both use the
+    target's (the dense blocks' row i, the edge list's dst)."""
+    batch = _agents_keep_a_heading(scene_batch(3, seed=2, pred_len=PRED_LEN))
+    dense = _loud_decoder(_model(agent_frame=True, dense_attention=True))
+    edges = _model(agent_frame=True, dense_attention=False)
+    edges.load_state_dict(dense.state_dict())
+    assert batch.x[:, -1, 6].abs().min() > 1e-3  # every frame turned
+    with torch.no_grad():
+        a, b = dense(batch), edges(batch)
+    torch.testing.assert_close(a.mean, b.mean, atol=1e-5, rtol=0)
+    torch.testing.assert_close(a.extras["u"], b.extras["u"], atol=1e-5, rtol=0)
 
 
 @pytest.mark.parametrize("dense_attention", [True, False])
