@@ -20,6 +20,11 @@ from trajpred.errors import DataError
 NODE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay", "heading", "ctx0", "ctx1")
 #: Names of the future channels in ``Data.y``, in order.
 FUTURE_FEATURES: tuple[str, ...] = ("x", "y", "vx", "vy", "ax", "ay")
+#: The 2-vector features (position, velocity, acceleration) as (x, y) index pairs, which turn with the frame.
+NODE_VECTOR_PAIRS: tuple[tuple[int, int], ...] = tuple(
+    (NODE_FEATURES.index(a), NODE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
+FUTURE_VECTOR_PAIRS: tuple[tuple[int, int], ...] = tuple(
+    (FUTURE_FEATURES.index(a), FUTURE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
 #: The agent state ``s`` the proposed model's dynamics roll out (position, velocity): the first node features.
 STATE_FEATURES: tuple[str, ...] = NODE_FEATURES[:4]
 STATE_DIM = len(STATE_FEATURES)

@@ -14,7 +14,7 @@ import torch
 from torch_geometric.data import Data
 from torch_geometric.transforms import BaseTransform
 
-from trajpred.contract import FUTURE_FEATURES, NODE_FEATURES
+from trajpred.contract import FUTURE_VECTOR_PAIRS, NODE_FEATURES, NODE_VECTOR_PAIRS
 from trajpred.data.preprocess import POLAR_CONTEXT_SOURCES
 from trajpred.errors import ConfigError
 
@@ -23,9 +23,6 @@ from trajpred.errors import ConfigError
 #: into nonsense), and an origin the context is measured from.
 ROTATABLE_SOURCES: tuple[str, ...] = ("eth_ucy", "round", "ind", "interaction")
 
-# (x, y) pairs that rotate as vectors, in node features and in the future.
-_NODE_VECTORS = tuple((NODE_FEATURES.index(a), NODE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
-_FUTURE_VECTORS = tuple((FUTURE_FEATURES.index(a), FUTURE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay")))
 _HEADING = NODE_FEATURES.index("heading")
 _CTX1 = NODE_FEATURES.index("ctx1")
 
@@ -55,12 +52,12 @@ def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
     out = data.clone()
     cos = torch.tensor(math.cos(angle), dtype=data.x.dtype)
     sin = torch.tensor(math.sin(angle), dtype=data.x.dtype)
-    x = _rotate_pairs(data.x, _NODE_VECTORS, cos, sin)
+    x = _rotate_pairs(data.x, NODE_VECTOR_PAIRS, cos, sin)
     for k in (_HEADING, _CTX1) if turn_ctx1 else (_HEADING,):
         turned = data.x[..., k] + angle
         x[..., k] = torch.atan2(torch.sin(turned), torch.cos(turned))
     out.x = x * data.obs_mask[..., None].to(x.dtype)
-    y = _rotate_pairs(data.y, _FUTURE_VECTORS, cos, sin)
+    y = _rotate_pairs(data.y, FUTURE_VECTOR_PAIRS, cos, sin)
     out.y = y * data.fut_mask[..., None].to(y.dtype)
     return out
 

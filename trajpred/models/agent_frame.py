@@ -15,12 +15,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from trajpred.contract import NODE_FEATURES
+from trajpred.contract import NODE_FEATURES, NODE_VECTOR_PAIRS
 
-#: The 2-vector features of the sample contract that turn with the frame, as (x, y) index pairs.
-VECTOR_PAIRS: tuple[tuple[int, int], ...] = tuple(
-    (NODE_FEATURES.index(a), NODE_FEATURES.index(b)) for a, b in (("x", "y"), ("vx", "vy"), ("ax", "ay"))
-)
 HEADING = NODE_FEATURES.index("heading")
 
 
@@ -70,7 +66,7 @@ class AgentFrame:
         agent in its scene, whose frame they belong to). Masked steps stay zero."""
         out = x.clone()
         keep = obs_mask[..., None].to(x.dtype)
-        for i, (a, b) in enumerate(VECTOR_PAIRS):
+        for i, (a, b) in enumerate(NODE_VECTOR_PAIRS):
             v = x[..., [a, b]] - (self.origin[:, None] if i == 0 else 0.0)
             out[..., [a, b]] = self.vectors_to_agent(v) * keep
         heading0 = torch.atan2(self.sin, self.cos)
@@ -87,10 +83,10 @@ class AgentFrame:
         """``T P T^T`` with ``T = diag(R_a, R_a)``: state covariances [A, ..., 4, 4] in the sample frame."""
         shape = (-1,) + (1,) * (P.dim() - 3)
         c, s = self.cos.view(shape), self.sin.view(shape)
-        zero = torch.zeros_like(c)
         r = torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)  # [A, ..., 2, 2]
-        z = torch.stack([torch.stack([zero, zero], -1)] * 2, -2)
-        T = torch.cat([torch.cat([r, z], -1), torch.cat([z, r], -1)], -2)  # [A, ..., 4, 4]
+        T = P.new_zeros(*r.shape[:-2], 4, 4)
+        T[..., :2, :2] = r
+        T[..., 2:, 2:] = r
         return T @ P @ T.transpose(-1, -2)
 
     def repeat(self, k: int) -> "AgentFrame":

@@ -33,6 +33,7 @@ from torch_geometric.nn import GATv2Conv
 
 from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
+from trajpred.models.agent_frame import rotate
 from trajpred.models.arguments import require_non_negative, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus
@@ -41,8 +42,7 @@ from trajpred.models.softplus import inv_softplus
 
 def _to_frame(v: Tensor, frame: Tensor) -> Tensor:
     """``R^T v``: 2-vectors [..., 2] into the frames ``(cos, sin)`` [..., 2] (broadcast)."""
-    c, s = frame[..., 0], frame[..., 1]
-    return torch.stack([c * v[..., 0] + s * v[..., 1], c * v[..., 1] - s * v[..., 0]], dim=-1)
+    return rotate(v, frame[..., 0], -frame[..., 1])
 
 
 def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:

@@ -150,24 +150,23 @@ class ProposedModel(TrajectoryModel):
         self.context_dim = int(context_dim)  # the decoder checks it
         self.n_modes = int(n_modes)
         self.n_logits = self.n_modes if self.n_modes > 1 else 0  # one mode needs no probability
-        self.n_start = 2 if infer_start_velocity else 0  # the velocity correction's outputs
+        first = self.n_modes * control_dim + self.n_logits
+        self.start_slice = slice(first, first + 2) if infer_start_velocity else None  # the velocity correction
         self.encoder = encoder(in_features=node_features, static_features=static_features,
-                               out_features=self.n_modes * control_dim + self.n_logits + self.n_start
-                               + self.context_dim)
+                               out_features=first + (2 if infer_start_velocity else 0) + self.context_dim)
         if self.n_modes > 1 and getattr(self.encoder, "zero_head", False):
             raise ConfigError(
                 f"model.n_modes={self.n_modes} needs encoder.zero_head=false: with a zero head every mode starts "
                 "from the same control and winner-takes-all training never separates them"
             )
         self.decoder = decoder(control_dim=control_dim, context_dim=self.context_dim)
-        if self.n_start:
+        if self.start_slice is not None:
             head = getattr(self.encoder, "head", None)
             if not isinstance(head, nn.Linear):
                 raise ConfigError("model.infer_start_velocity=true needs an encoder with a linear output head")
-            first = self.n_modes * control_dim + self.n_logits
             with torch.no_grad():  # the correction starts at 0: the measured state, as without it
-                head.weight[first:first + self.n_start].zero_()
-                head.bias[first:first + self.n_start].zero_()
+                head.weight[self.start_slice].zero_()
+                head.bias[self.start_slice].zero_()
         self.dynamics = dynamics(control_dim=control_dim)
         self.pred_len = int(pred_len)
         self.dt = float(dt)
@@ -217,8 +216,7 @@ class ProposedModel(TrajectoryModel):
         u = inferred[:, : k_modes * d_u]
         logits = inferred[:, k_modes * d_u : k_modes * d_u + self.n_logits]
         context = inferred[:, inferred.shape[1] - self.context_dim :] if self.context_dim else None
-        first = k_modes * d_u + self.n_logits
-        dv = inferred[:, first:first + self.n_start] * self.decoder.vel_scale if self.n_start else None
+        dv = None if self.start_slice is None else inferred[:, self.start_slice] * self.decoder.vel_scale
         s_ref = x[:, -1, :4]
         last_edges = batch.edge_index[:, batch.edge_time == x.shape[1] - 1]
         if k_modes > 1:
