@@ -44,6 +44,7 @@ system:
   miss_threshold: 2.0
   point_weight: 1.0  # after warm-up: Gaussian NLL + point_weight x point loss
   nll_trains_mean: true  # false: the NLL trains the covariance only, the point loss the mean
+  nll_beta: 0.0  # > 0: beta-NLL, each step's NLL weighted by its detached variance^beta (model study s23); 0: the plain NLL
   mode_point_weight: 1.0  # after warm-up, a mixture: mixture NLL + mode_point_weight x winner-takes-all ADE (0: MTP-GO's own)
 
 hydra:

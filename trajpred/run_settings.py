@@ -40,6 +40,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.encoder.read_heading": True,
     "model.infer_start_velocity": False,
     "model.read_heading": True,
+    "system.nll_beta": 0.0,
     "system.nll_trains_mean": True,
 }
 #: Settings removed after runs were made, with the value at which those runs computed what the code does now:

@@ -32,6 +32,7 @@ system:
   point_weight: 1.0
   warmup_loss: l2
   nll_trains_mean: false
+  nll_beta: 0.0
   mode_point_weight: 0.0
 table: study
 row: s6_nll_cov_only

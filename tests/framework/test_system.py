@@ -90,6 +90,9 @@ def test_bad_settings_are_named():
     with pytest.raises(ConfigError, match="nll_trains_mean=false needs"):
         PredictionSystem(model=Zero(), nll_trains_mean=False)
     PredictionSystem(model=Zero(), nll_trains_mean=False, mode_point_weight=1.0)  # a mixture's means: the WTA
+    for beta in (-0.1, 1.5):
+        with pytest.raises(ConfigError, match=rf"system.nll_beta={beta}: expected a β in \[0, 1\]"):
+            PredictionSystem(model=Zero(), nll_beta=beta)
 
 
 def test_resume_from_checkpoint(tmp_path):

@@ -49,6 +49,10 @@ class PredictionSystem(L.LightningModule):
         mode_point_weight: after the warm-up, a multi-modal Gaussian
             prediction's loss is mixture NLL + ``mode_point_weight`` x the
             winner-takes-all ADE (0: MTP-GO's mixture NLL alone).
+        nll_beta: β in [0, 1] of β-NLL (Seitzer et al., 2022): each point of
+            a uni-modal Gaussian NLL weighted by its detached variance to the
+            power β (normalised to mean 1; 0: the plain NLL); see
+            :func:`~trajpred.models.losses.beta_weights`.
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
     """
@@ -66,6 +70,7 @@ class PredictionSystem(L.LightningModule):
         point_weight: float = 0.0,
         nll_trains_mean: bool = True,
         mode_point_weight: float = 0.0,
+        nll_beta: float = 0.0,
     ) -> None:
         super().__init__()
         for name, weight in (("point_weight", point_weight), ("mode_point_weight", mode_point_weight)):
@@ -73,6 +78,10 @@ class PredictionSystem(L.LightningModule):
                 raise ConfigError(f"system.{name}={weight}: expected a weight >= 0")
         self.point_weight, self.mode_point_weight = float(point_weight), float(mode_point_weight)
         self.nll_trains_mean = bool(nll_trains_mean)
+        if not 0 <= nll_beta <= 1:
+            raise ConfigError(f"system.nll_beta={nll_beta}: expected a β in [0, 1] (0: the plain NLL, 1: the mean "
+                              "fitted with MSE's weighting)")
+        self.nll_beta = float(nll_beta)
         if not self.nll_trains_mean and self.point_weight == 0 and self.mode_point_weight == 0:
             raise ConfigError("system.nll_trains_mean=false needs system.point_weight > 0 (or, for a multi-modal "
                               "model, system.mode_point_weight > 0): otherwise nothing trains the mean after the warm-up")
@@ -103,7 +112,7 @@ class PredictionSystem(L.LightningModule):
         warmup = self.current_epoch < self.warmup_epochs
         return model_loss(self.model, pred, batch, warmup=warmup, point_loss=self.warmup_loss,
                           point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean,
-                          mode_point_weight=self.mode_point_weight)
+                          mode_point_weight=self.mode_point_weight, nll_beta=self.nll_beta)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

@@ -21,6 +21,7 @@ from torch import Tensor
 
 from trajpred.distributions import gaussian_nll_2d
 from trajpred.contract import Prediction, TrajectoryModel
+from trajpred.errors import ConfigError
 
 
 def _mean_valid(values: Tensor) -> Tensor:
@@ -33,13 +34,44 @@ def _positions(target: Tensor) -> Tensor:
     return target[..., :2]
 
 
-def masked_gaussian_nll(pred: Prediction, target: Tensor, mask: Tensor) -> Tensor:
+def beta_weights(cov: Tensor, beta: float) -> Tensor:
+    r"""β-NLL's per-point weights of a 2-D Gaussian NLL, detached and normalised to mean 1.
+
+    Seitzer et al., "On the Pitfalls of Heteroscedastic Uncertainty Estimation
+    with Probabilistic Neural Networks" (ICLR 2022): each point's NLL is scaled
+    by :math:`\operatorname{sg}(\sigma^{2\beta})`, so the mean's gradient
+    :math:`w_i \Sigma_i^{-1}(\mu_i - y_i)` no longer falls with the variance
+    (:math:`\beta = 1`: as MSE's for an isotropic :math:`\Sigma`). For a
+    2x2 covariance :math:`\sigma^2` is the geometric mean variance
+    :math:`\sqrt{\det \Sigma}`:
+
+    .. math::
+        w_i = \frac{\det(\Sigma_i)^{\beta/2}}{\frac1n \sum_j \det(\Sigma_j)^{\beta/2}}
+
+    Normalised to mean 1 (a departure from the paper) so that β moves the
+    weight between points only, not the NLL's weight against a point loss
+    added to it.
+
+    Shapes:
+        cov: [P, 2, 2] (the valid points); returns: [P].
+    """
+    if beta == 0 or cov.shape[0] == 0:
+        return cov.new_ones(cov.shape[:-2])
+    c = cov.detach()
+    det = c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]
+    w = det.pow(beta / 2)
+    return w / w.mean()
+
+
+def masked_gaussian_nll(pred: Prediction, target: Tensor, mask: Tensor, *, beta: float = 0.0) -> Tensor:
     """Mean 2-D Gaussian NLL ``-log N(p | mean, cov)`` over valid points (nats).
 
     Args:
         pred: prediction with ``mean`` [A, T, 2] and ``cov`` [A, T, 2, 2].
         target: ground truth [A, T, >=2] (channels 0, 1 = x, y), e.g. ``batch.y``.
         mask: [A, T] bool, True where the ground truth exists (``fut_mask``).
+        beta: > 0: each point's NLL weighted by :func:`beta_weights` (β-NLL);
+            0: the plain mean.
 
     Returns:
         scalar.
@@ -48,7 +80,8 @@ def masked_gaussian_nll(pred: Prediction, target: Tensor, mask: Tensor) -> Tenso
         raise ValueError("masked_gaussian_nll needs a prediction with a covariance")
     m = mask.bool()
     err = _positions(target)[m] - pred.mean[m]
-    return _mean_valid(gaussian_nll_2d(err, pred.cov[m]))
+    cov = pred.cov[m]
+    return _mean_valid(beta_weights(cov, beta) * gaussian_nll_2d(err, cov))
 
 
 def masked_mse(pred: Prediction | Tensor, target: Tensor, mask: Tensor) -> Tensor:
@@ -182,6 +215,7 @@ def prediction_loss(
     point_weight: float = 0.0,
     nll_trains_mean: bool = True,
     mode_point_weight: float = 0.0,
+    nll_beta: float = 0.0,
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
@@ -216,8 +250,16 @@ def prediction_loss(
             ``NLL + mode_point_weight * WTA ADE``: the mixture NLL alone lets a
             mode's mean drift where a wide covariance pays for it (model study
             s18b); 0: MTP-GO's objective.
+        nll_beta: > 0: a uni-modal Gaussian NLL weights its points as β-NLL
+            does (:func:`beta_weights`): the mean's fit is spread over the
+            horizon more evenly than the NLL's, which weighs the early,
+            narrow steps most. A mixture's NLL has no such weighting here:
+            it raises a :class:`~trajpred.errors.ConfigError`.
     """
     if pred.mode_mean is not None:
+        if nll_beta:
+            raise ConfigError(f"system.nll_beta={nll_beta}: β-NLL weights a uni-modal Gaussian NLL; this prediction "
+                              "is a mixture (model.n_modes > 1): set system.nll_beta=0")
         if warmup or pred.mode_cov is None:
             # the same error as a uni-modal row's warm-up: ADE trains ADE-scored modes as it does single means
             return masked_wta(pred, target, mask, squared=point_loss is not masked_displacement)
@@ -227,7 +269,7 @@ def prediction_loss(
     if warmup or pred.cov is None:
         return point_loss(pred, target, mask)
     nll = masked_gaussian_nll(pred if nll_trains_mean else dataclasses.replace(pred, mean=pred.mean.detach()),
-                              target, mask)
+                              target, mask, beta=nll_beta)
     return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll
 
 
