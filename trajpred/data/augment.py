@@ -17,6 +17,7 @@ from torch_geometric.transforms import BaseTransform
 from trajpred.contract import FUTURE_VECTOR_PAIRS, NODE_FEATURES, NODE_VECTOR_PAIRS
 from trajpred.data.preprocess import POLAR_CONTEXT_SOURCES
 from trajpred.errors import ConfigError
+from trajpred.geometry import rotate_pairs
 
 #: Sources whose sample frame has no fixed direction: no lanes in the context
 #: features (highD's lane features and its driving-direction frame would turn
@@ -25,15 +26,6 @@ ROTATABLE_SOURCES: tuple[str, ...] = ("eth_ucy", "round", "ind", "interaction")
 
 _HEADING = NODE_FEATURES.index("heading")
 _CTX1 = NODE_FEATURES.index("ctx1")
-
-
-def _rotate_pairs(t: torch.Tensor, pairs, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
-    out = t.clone()
-    for i, j in pairs:
-        a, b = t[..., i], t[..., j]
-        out[..., i] = cos * a - sin * b
-        out[..., j] = sin * a + cos * b
-    return out
 
 
 def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
@@ -52,12 +44,12 @@ def rotate_sample(data: Data, angle: float, *, turn_ctx1: bool) -> Data:
     out = data.clone()
     cos = torch.tensor(math.cos(angle), dtype=data.x.dtype)
     sin = torch.tensor(math.sin(angle), dtype=data.x.dtype)
-    x = _rotate_pairs(data.x, NODE_VECTOR_PAIRS, cos, sin)
+    x = rotate_pairs(data.x, NODE_VECTOR_PAIRS, cos, sin)
     for k in (_HEADING, _CTX1) if turn_ctx1 else (_HEADING,):
         turned = data.x[..., k] + angle
         x[..., k] = torch.atan2(torch.sin(turned), torch.cos(turned))
     out.x = x * data.obs_mask[..., None].to(x.dtype)
-    y = _rotate_pairs(data.y, FUTURE_VECTOR_PAIRS, cos, sin)
+    y = rotate_pairs(data.y, FUTURE_VECTOR_PAIRS, cos, sin)
     out.y = y * data.fut_mask[..., None].to(y.dtype)
     return out
 

@@ -16,13 +16,9 @@ import torch
 from torch import Tensor
 
 from trajpred.contract import NODE_FEATURES, NODE_VECTOR_PAIRS
+from trajpred.geometry import rotate
 
 HEADING = NODE_FEATURES.index("heading")
-
-
-def rotate(v: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
-    """``R(theta) v`` of 2-vectors ``v`` [..., 2], with ``cos``/``sin`` broadcast over ``v``'s leading dims."""
-    return torch.stack([cos * v[..., 0] - sin * v[..., 1], sin * v[..., 0] + cos * v[..., 1]], dim=-1)
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from torch_geometric.nn import GATv2Conv
 
 from trajpred.contract import STATE_DIM
 from trajpred.errors import ConfigError
-from trajpred.models.agent_frame import rotate
+from trajpred.geometry import rotate
 from trajpred.models.arguments import require_non_negative, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks, gatv2_dense
 from trajpred.models.softplus import inv_softplus

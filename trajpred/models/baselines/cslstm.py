@@ -8,6 +8,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from trajpred.errors import ConfigError
+from trajpred.geometry import rotate
 from trajpred.models.arguments import require_positive_int, require_positive
 from trajpred.models.baselines.kinematic import constant_velocity
 from trajpred.models.baselines.social_grid import social_grid_pool
@@ -17,11 +18,6 @@ from trajpred.contract import Prediction, TrajectoryModel
 _POS, _VEL, _ACC, _HEADING, _CONTEXT = slice(0, 2), slice(2, 4), slice(4, 6), 6, slice(7, 9)
 #: m/s^2 per unit of the input accelerations.
 ACCEL_SCALE = 3.0
-
-
-def _rotate(v: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
-    """Rotate 2-vectors ``v [..., 2]`` by the angle whose cos/sin broadcast against ``v[..., 0]``."""
-    return torch.stack([cos * v[..., 0] - sin * v[..., 1], sin * v[..., 0] + cos * v[..., 1]], dim=-1)
 
 
 def lstm_constant_input(cell: nn.LSTMCell, inputs: Tensor, steps: int) -> Tensor:
@@ -204,12 +200,12 @@ class CSLSTM(TrajectoryModel):
         cos, sin = self._frame(x)
         last = x[:, -1:, _POS]
         # the grid frame's axes: x along the agent's travel, so the same weights serve every heading
-        rel = _rotate(x[..., _POS] - last, cos[:, None], -sin[:, None]) / self.offset_scale
-        vel = _rotate(x[..., _VEL], cos[:, None], -sin[:, None]) / self.vel_scale
+        rel = rotate(x[..., _POS] - last, cos[:, None], -sin[:, None]) / self.offset_scale
+        vel = rotate(x[..., _VEL], cos[:, None], -sin[:, None]) / self.vel_scale
         parts = [rel, vel]
         if x.shape[-1] >= _CONTEXT.stop:
             # the rest of the contract's features, as every learned model here gets them
-            acc = _rotate(x[..., _ACC], cos[:, None], -sin[:, None]) / ACCEL_SCALE
+            acc = rotate(x[..., _ACC], cos[:, None], -sin[:, None]) / ACCEL_SCALE
             parts += [acc, torch.asinh(x[..., _CONTEXT])]
         parts.append(static[:, None].expand(-1, x.shape[1], -1))
         mask = obs_mask.unsqueeze(-1)
@@ -253,7 +249,7 @@ class CSLSTM(TrajectoryModel):
         cos, sin = self._frame(x)
         cos, sin = cos[:, None], sin[:, None]
         # Integrated velocity residuals: offsets that grow smoothly with the horizon from a bounded LSTM output.
-        residual = self.dt * _rotate(out[..., 0:2] * self.vel_scale, cos, sin).cumsum(dim=1)
+        residual = self.dt * rotate(out[..., 0:2] * self.vel_scale, cos, sin).cumsum(dim=1)
         mean = constant_velocity(x, pred_len=self.pred_len, dt=self.dt) + residual
         std = F.softplus(out[..., 2:4]) * self.offset_scale + self.min_std
         rho = (1.0 - 1e-3) * torch.tanh(out[..., 4])
