@@ -81,7 +81,6 @@ COMBOS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(ENCODERS, DEC
 #: Options of H8 (mixed/graph/ssm) beyond its defaults, each benchmarked as its own row: label -> overrides.
 VARIANTS: dict[str, tuple[str, ...]] = {
     "mixed/graph/ssm, agent frame (s20)": ("model.agent_frame=true",),
-    "mixed/graph/ssm, 64 controls + 48 context (s22)": ("model.control_dim=64", "model.context_dim=48"),
 }
 #: Every Table-1 baseline (paper order), each benchmarked with its default config.
 BASELINES: tuple[str, ...] = tuple(key for key in TABLE1_ROWS if key != "proposed")
