@@ -14,6 +14,11 @@ from torch import Tensor
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
+def det_2x2(cov: Tensor) -> Tensor:
+    """``det P`` of symmetric 2x2 matrices ``cov`` [..., 2, 2] -> [...], in closed form."""
+    return cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] * cov[..., 0, 1]
+
+
 def gaussian_nll_2d(err: Tensor, cov: Tensor) -> Tensor:
     """Negative log density of a 2-D Gaussian at ``err = x - mean``.
 
@@ -26,7 +31,7 @@ def gaussian_nll_2d(err: Tensor, cov: Tensor) -> Tensor:
         returns: [...]
     """
     a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
-    det = a * c - b * b
+    det = det_2x2(cov)
     ex, ey = err[..., 0], err[..., 1]
     maha = (c * ex * ex - 2.0 * b * ex * ey + a * ey * ey) / det
     return _LOG_2PI + 0.5 * torch.log(det) + 0.5 * maha

@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from trajpred.distributions import gaussian_nll_2d
+from trajpred.distributions import det_2x2, gaussian_nll_2d
 from trajpred.contract import Prediction, TrajectoryModel
 from trajpred.errors import ConfigError
 
@@ -57,9 +57,7 @@ def beta_weights(cov: Tensor, beta: float) -> Tensor:
     """
     if beta == 0 or cov.shape[0] == 0:
         return cov.new_ones(cov.shape[:-2])
-    c = cov.detach()
-    det = c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]
-    w = det.pow(beta / 2)
+    w = det_2x2(cov.detach()).pow(beta / 2)
     return w / w.mean()
 
 
@@ -81,7 +79,8 @@ def masked_gaussian_nll(pred: Prediction, target: Tensor, mask: Tensor, *, beta:
     m = mask.bool()
     err = _positions(target)[m] - pred.mean[m]
     cov = pred.cov[m]
-    return _mean_valid(beta_weights(cov, beta) * gaussian_nll_2d(err, cov))
+    nll = gaussian_nll_2d(err, cov)
+    return _mean_valid(beta_weights(cov, beta) * nll if beta else nll)
 
 
 def masked_mse(pred: Prediction | Tensor, target: Tensor, mask: Tensor) -> Tensor:
