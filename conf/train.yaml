@@ -45,6 +45,7 @@ system:
   point_weight: 1.0  # after warm-up: Gaussian NLL + point_weight x point loss
   nll_trains_mean: true  # false: the NLL trains the covariance only, the point loss the mean
   nll_beta: 0.0  # > 0: beta-NLL, each step's NLL weighted by its detached variance^beta (model study s23); 0: the plain NLL
+  warmup_trains_cov: false  # true: the warm-up also fits the covariance by the NLL of the detached mean (model study s25)
   mode_point_weight: 1.0  # after warm-up, a mixture: mixture NLL + mode_point_weight x winner-takes-all ADE (0: MTP-GO's own)
 
 hydra:

@@ -42,6 +42,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "model.read_heading": True,
     "system.nll_beta": 0.0,
     "system.nll_trains_mean": True,
+    "system.warmup_trains_cov": False,
 }
 #: Settings removed after runs were made, with the value at which those runs computed what the code does now:
 #: a finished run that has the key at this value is the same run as a request without it.

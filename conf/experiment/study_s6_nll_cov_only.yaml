@@ -33,6 +33,7 @@ system:
   warmup_loss: l2
   nll_trains_mean: false
   nll_beta: 0.0
+  warmup_trains_cov: false
   mode_point_weight: 0.0
 table: study
 row: s6_nll_cov_only

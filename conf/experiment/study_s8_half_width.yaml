@@ -32,6 +32,7 @@ system:
   point_weight: 1.0
   nll_trains_mean: true
   nll_beta: 0.0
+  warmup_trains_cov: false
   warmup_loss: l2
   mode_point_weight: 0.0
 table: study

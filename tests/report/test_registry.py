@@ -62,7 +62,8 @@ def test_every_proposed_study_step_sets_the_same_knobs() -> None:
         doc = yaml.safe_load(path.read_text())
         knobs[path.stem] = _set_keys({k: v for k, v in doc.items() if k not in ("defaults", "table", "row", "label")})
     every = set().union(*knobs.values())
-    assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean", "system.nll_beta"} <= every
+    assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean", "system.nll_beta",
+            "system.warmup_trains_cov"} <= every
     assert {name: sorted(every - keys) for name, keys in knobs.items() if keys != every} == {}
 
 

@@ -53,6 +53,10 @@ class PredictionSystem(L.LightningModule):
             a uni-modal Gaussian NLL weighted by its detached variance to the
             power β (normalised to mean 1; 0: the plain NLL); see
             :func:`~trajpred.models.losses.beta_weights`.
+        warmup_trains_cov: the warm-up also fits the covariance, by the NLL
+            of the detached mean, so the NLL reaches the mean with a covariance
+            already fitted to the errors (see
+            :func:`~trajpred.models.losses.prediction_loss`; model study s25).
         scored: ``"all"`` agents with a future, or ``"target"`` agents only.
         miss_threshold: MR threshold in metres.
     """
@@ -71,6 +75,7 @@ class PredictionSystem(L.LightningModule):
         nll_trains_mean: bool = True,
         mode_point_weight: float = 0.0,
         nll_beta: float = 0.0,
+        warmup_trains_cov: bool = False,
     ) -> None:
         super().__init__()
         for name, weight in (("point_weight", point_weight), ("mode_point_weight", mode_point_weight)):
@@ -82,6 +87,7 @@ class PredictionSystem(L.LightningModule):
             raise ConfigError(f"system.nll_beta={nll_beta}: expected a β in [0, 1] (0: the plain NLL, 1: the mean "
                               "fitted with MSE's weighting)")
         self.nll_beta = float(nll_beta)
+        self.warmup_trains_cov = bool(warmup_trains_cov)
         if not self.nll_trains_mean and self.point_weight == 0 and self.mode_point_weight == 0:
             raise ConfigError("system.nll_trains_mean=false needs system.point_weight > 0 (or, for a multi-modal "
                               "model, system.mode_point_weight > 0): otherwise nothing trains the mean after the warm-up")
@@ -112,7 +118,8 @@ class PredictionSystem(L.LightningModule):
         warmup = self.current_epoch < self.warmup_epochs
         return model_loss(self.model, pred, batch, warmup=warmup, point_loss=self.warmup_loss,
                           point_weight=self.point_weight, nll_trains_mean=self.nll_trains_mean,
-                          mode_point_weight=self.mode_point_weight, nll_beta=self.nll_beta)
+                          mode_point_weight=self.mode_point_weight, nll_beta=self.nll_beta,
+                          warmup_trains_cov=self.warmup_trains_cov)
 
     def _step(self, batch, stage: str) -> Tensor:
         pred = self(batch)

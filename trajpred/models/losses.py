@@ -215,6 +215,7 @@ def prediction_loss(
     nll_trains_mean: bool = True,
     mode_point_weight: float = 0.0,
     nll_beta: float = 0.0,
+    warmup_trains_cov: bool = False,
 ) -> Tensor:
     """The training objective for a prediction of any form.
 
@@ -224,8 +225,9 @@ def prediction_loss(
       winner-takes-all ADE (:func:`masked_wta`, ``squared=False``). The
       winner is regressed with the point loss's error: its ADE when
       ``point_loss`` is :func:`masked_displacement`, else its squared error.
-    - uni-modal: ``point_loss`` during the warm-up or without ``cov``, else
-      :func:`masked_gaussian_nll`.
+    - uni-modal: ``point_loss`` during the warm-up (with
+      ``warmup_trains_cov``, plus the NLL of the detached mean) or without
+      ``cov``, else :func:`masked_gaussian_nll`.
 
     Args:
         pred: the model's prediction.
@@ -254,21 +256,37 @@ def prediction_loss(
             horizon more evenly than the NLL's, which weighs the early,
             narrow steps most. A mixture's NLL has no such weighting here:
             it raises a :class:`~trajpred.errors.ConfigError`.
+        warmup_trains_cov: the warm-up's loss also has the NLL of the
+            detached mean(s) (as with ``nll_trains_mean=False``), so the
+            covariance (or a mixture's covariances and probabilities) is fitted
+            to the point loss's errors before the NLL reaches the mean. An
+            untrained covariance makes the first NLL epoch's gradient on the
+            mean ``Σ_init⁻¹ (μ − y)``, scaled by the initial covariance, not by
+            the errors (model study s25; cf. Skafte et al., "Reliable training
+            and estimation of variance networks", NeurIPS 2019: the mean first,
+            then the variance). ``False``: the point loss alone (MTP-GO's
+            schedule). No effect on a prediction without a covariance.
     """
     if pred.mode_mean is not None:
         if nll_beta:
             raise ConfigError(f"system.nll_beta={nll_beta}: β-NLL weights a uni-modal Gaussian NLL; this prediction "
                               "is a mixture (model.n_modes > 1): set system.nll_beta=0")
+        detached = dataclasses.replace(pred, mode_mean=pred.mode_mean.detach())
         if warmup or pred.mode_cov is None:
             # the same error as a uni-modal row's warm-up: ADE trains ADE-scored modes as it does single means
-            return masked_wta(pred, target, mask, squared=point_loss is not masked_displacement)
-        nll = masked_mixture_nll(pred if nll_trains_mean else dataclasses.replace(pred, mode_mean=pred.mode_mean.detach()),
-                                 target, mask)
+            wta = masked_wta(pred, target, mask, squared=point_loss is not masked_displacement)
+            if warmup_trains_cov and pred.mode_cov is not None:
+                return wta + masked_mixture_nll(detached, target, mask)
+            return wta
+        nll = masked_mixture_nll(pred if nll_trains_mean else detached, target, mask)
         return nll + mode_point_weight * masked_wta(pred, target, mask, squared=False) if mode_point_weight else nll
-    if warmup or pred.cov is None:
+    if pred.cov is None:
         return point_loss(pred, target, mask)
-    nll = masked_gaussian_nll(pred if nll_trains_mean else dataclasses.replace(pred, mean=pred.mean.detach()),
-                              target, mask, beta=nll_beta)
+    detached = dataclasses.replace(pred, mean=pred.mean.detach())
+    if warmup:
+        point = point_loss(pred, target, mask)
+        return point + masked_gaussian_nll(detached, target, mask, beta=nll_beta) if warmup_trains_cov else point
+    nll = masked_gaussian_nll(pred if nll_trains_mean else detached, target, mask, beta=nll_beta)
     return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll
 
 
