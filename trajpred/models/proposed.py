@@ -102,8 +102,11 @@ class ProposedModel(TrajectoryModel):
             (tested to 1e-4 m): every direction shares what is learned, with
             no rotation augmentation, and the damping and the process noise
             act along and across the agent's heading. Context features stay
-            in the scene frame. An extension beyond the paper (model study
-            s20); ``False``: the sample frame.
+            in the scene frame, so the invariance holds where they carry no
+            direction: rounD/inD's polar angle around the scene centre and
+            ``data.rotation_angle_input=true`` write a scene-frame angle into
+            them, which the prediction may then follow. An extension beyond
+            the paper (model study s20); ``False``: the sample frame.
         infer_start_velocity: the encoder also infers a correction ``dv``
             of the last observed velocity (its head outputs ``[... || dv ||
             c]``, ``dv`` in units of the decoder's ``vel_scale``, zero at
