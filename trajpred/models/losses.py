@@ -259,13 +259,15 @@ def prediction_loss(
         warmup_trains_cov: the warm-up's loss also has the NLL of the
             detached mean(s) (as with ``nll_trains_mean=False``), so the
             covariance (or a mixture's covariances and probabilities) is fitted
-            to the point loss's errors before the NLL reaches the mean. An
-            untrained covariance makes the first NLL epoch's gradient on the
-            mean ``Σ_init⁻¹ (μ − y)``, scaled by the initial covariance, not by
-            the errors (model study s25; cf. Skafte et al., "Reliable training
-            and estimation of variance networks", NeurIPS 2019: the mean first,
-            then the variance). ``False``: the point loss alone (MTP-GO's
-            schedule). No effect on a prediction without a covariance.
+            to the point loss's errors before the NLL reaches the mean, and a
+            checkpoint kept from the warm-up has a trained covariance (cf.
+            Skafte et al., "Reliable training and estimation of variance
+            networks", NeurIPS 2019: the mean first, then the variance). Model
+            study s25: on ETH/UCY it left the ADE as it was and improved the
+            ANLL; the first NLL epoch's rise in validation ADE stayed, so that
+            rise is not a start-up shock of the covariance. ``False``: the
+            point loss alone (MTP-GO's schedule). No effect on a prediction
+            without a covariance.
     """
     if pred.mode_mean is not None:
         if nll_beta:
