@@ -204,6 +204,13 @@ def masked_mixture_nll(pred: Prediction, target: Tensor, mask: Tensor) -> Tensor
     return _mean_valid(-torch.logsumexp(log_lik, dim=1))
 
 
+def _mean_detached(pred: Prediction) -> Prediction:
+    """``pred`` with its mean (a mixture: its mode means) detached: an NLL of it trains the rest only."""
+    if pred.mode_mean is not None:
+        return dataclasses.replace(pred, mode_mean=pred.mode_mean.detach())
+    return dataclasses.replace(pred, mean=pred.mean.detach())
+
+
 def prediction_loss(
     pred: Prediction,
     target: Tensor,
@@ -273,22 +280,22 @@ def prediction_loss(
         if nll_beta:
             raise ConfigError(f"system.nll_beta={nll_beta}: β-NLL weights a uni-modal Gaussian NLL; this prediction "
                               "is a mixture (model.n_modes > 1): set system.nll_beta=0")
-        detached = dataclasses.replace(pred, mode_mean=pred.mode_mean.detach())
         if warmup or pred.mode_cov is None:
             # the same error as a uni-modal row's warm-up: ADE trains ADE-scored modes as it does single means
             wta = masked_wta(pred, target, mask, squared=point_loss is not masked_displacement)
             if warmup_trains_cov and pred.mode_cov is not None:
-                return wta + masked_mixture_nll(detached, target, mask)
+                return wta + masked_mixture_nll(_mean_detached(pred), target, mask)
             return wta
-        nll = masked_mixture_nll(pred if nll_trains_mean else detached, target, mask)
+        nll = masked_mixture_nll(pred if nll_trains_mean else _mean_detached(pred), target, mask)
         return nll + mode_point_weight * masked_wta(pred, target, mask, squared=False) if mode_point_weight else nll
     if pred.cov is None:
         return point_loss(pred, target, mask)
-    detached = dataclasses.replace(pred, mean=pred.mean.detach())
     if warmup:
         point = point_loss(pred, target, mask)
-        return point + masked_gaussian_nll(detached, target, mask, beta=nll_beta) if warmup_trains_cov else point
-    nll = masked_gaussian_nll(pred if nll_trains_mean else detached, target, mask, beta=nll_beta)
+        if not warmup_trains_cov:
+            return point
+        return point + masked_gaussian_nll(_mean_detached(pred), target, mask, beta=nll_beta)
+    nll = masked_gaussian_nll(pred if nll_trains_mean else _mean_detached(pred), target, mask, beta=nll_beta)
     return nll + point_weight * point_loss(pred, target, mask) if point_weight else nll
 
 
