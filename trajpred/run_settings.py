@@ -31,6 +31,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "data.augment_rotation": False,
     # the rotation turned ETH/UCY's zero ctx1 as a polar angle, so it carried the angle (fixed 20 Dec 2026)
     "data.rotation_angle_input": True,
+    "data.val_location": None,
     "model.agent_frame": False,
     "model.comoving": False,
     "model.context_dim": 0,

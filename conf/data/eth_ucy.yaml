@@ -28,3 +28,7 @@ cache_dir: ${cache_dir}
 # than the training scenes (HOTEL mostly along y). Validation and test are never rotated.
 augment_rotation: true
 rotation_angle_input: false  # true: a training sample's rotation angle is also an input (ctx1; 0 at test), as every ETH/UCY run before 20 Dec 2026 had
+# null: validate on the val/ folders (the training scenes' later minutes, Social GAN's protocol).
+# auto, eth, hotel, univ or zara: validate on one training location held out whole, so the kept
+# checkpoint is the one that transfers to a new place (its own table: it trains on one place fewer).
+val_location: null

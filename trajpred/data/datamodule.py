@@ -1,6 +1,7 @@
 """LightningDataModule: raw recordings (real or simulated) -> batched graph samples."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import time
@@ -17,6 +18,13 @@ from trajpred.data.dataset import ShardDataset
 from trajpred.data.protocol import Protocol
 from trajpred.data.shards import build_dataset, settings_key
 from trajpred.errors import ConfigError, DataError
+
+
+def _read_in_split(source: str, raw: Path, splits: Mapping[str, str], name: str):
+    """A recording as the reader gives it, with the split ``splits`` assigns (picklable via partial)."""
+    from trajpred.data.readers import read_recording
+
+    return dataclasses.replace(read_recording(source, raw, name), split=splits[name])
 
 
 class EvalShardSampler(DistributedSampler):
@@ -71,6 +79,11 @@ class TrajectoryDataModule(L.LightningDataModule):
             rotation angle is also an input (``ctx1``; 0 in validation and
             test), for sources without context (ETH/UCY); see
             :class:`~trajpred.data.augment.RandomRotation`.
+        val_location: ETH/UCY only: validate on one training location held
+            out whole (``eth``, ``hotel``, ``univ``, ``zara``; ``auto`` a fixed
+            one per scene) instead of the ``val/`` folders, so that the best
+            checkpoint is the one that transfers to a place never trained on;
+            see :func:`~trajpred.data.readers.eth_ucy.splits_holding_out`.
         **protocol: fields of :class:`trajpred.data.protocol.Protocol`
             (``obs_len``, ``pred_len``, ``radius`` ...).
     """
@@ -90,6 +103,7 @@ class TrajectoryDataModule(L.LightningDataModule):
         cache_dir: str = "data_cache",
         augment_rotation: bool = False,
         rotation_angle_input: bool = False,
+        val_location: str | None = None,
         **protocol,
     ) -> None:
         super().__init__()
@@ -106,6 +120,12 @@ class TrajectoryDataModule(L.LightningDataModule):
         self.name = name
         self.raw_dir = None if raw_dir is None else Path(os.path.expanduser(str(raw_dir)))
         self.scene = None if scene is None else str(scene)
+        if val_location is not None and self.protocol.source != "eth_ucy":
+            raise ConfigError(f"data.val_location={val_location}: only for data=eth_ucy (source {source!r} "
+                              "splits each recording by time)")
+        from trajpred.data.readers.eth_ucy import resolve_val_location
+
+        self.val_location = resolve_val_location(self.scene, val_location)
         self.simulation = None if simulation is None else dict(simulation)
         self.recordings = None if recordings is None else [str(r) for r in recordings]
         self.batch_size = batch_size
@@ -121,6 +141,8 @@ class TrajectoryDataModule(L.LightningDataModule):
     def processed_dir(self) -> Path:
         data = {"raw_dir": str(self.raw_dir.resolve()), "scene": self.scene} if self.raw_dir is not None \
             else {"simulation": self.simulation}
+        if self.val_location is not None:  # absent otherwise, so the copies made before the option keep their key
+            data["val_location"] = self.val_location
         key = settings_key(protocol=self.protocol, recordings=self.recordings, source_of_data=data)
         return self.cache_dir / "processed" / self.name / key
 
@@ -159,6 +181,14 @@ class TrajectoryDataModule(L.LightningDataModule):
         raw = self._raw_dir()
         names = list_recordings(self.protocol.source, raw, self.recordings)
         read = functools.partial(read_recording, self.protocol.source, raw)
+        if self.val_location is not None:
+            from trajpred.data.readers.eth_ucy import splits_holding_out
+
+            splits = splits_holding_out(names, self.val_location, folder=raw)
+            names = [n for n in names if n in splits]
+            read = functools.partial(_read_in_split, self.protocol.source, raw, splits)
+            print(f"validation on {self.val_location}, held out of training: "
+                  + ", ".join(n for n in names if splits[n] == "val"), flush=True)
         return build_dataset(read=read, recordings=names, raw_dir=raw, protocol=self.protocol,
                              out_dir=self.processed_dir, workers=self.preprocess_workers)
 

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from trajpred.data.recording import PEDESTRIAN_LENGTH, PEDESTRIAN_WIDTH, Recording
-from trajpred.errors import DataError
+from trajpred.errors import ConfigError, DataError
 
 from .bounds import POSITION_M
 from .csvio import check_range
@@ -49,12 +49,88 @@ SPLIT_FOLDERS: tuple[str, ...] = ("train", "val", "test")
 COLUMNS: tuple[str, ...] = ("frame", "ped", "x", "y")
 #: Annotation rate of every ETH/UCY file (one annotation every 0.4 s).
 FRAME_RATE = 2.5
+#: Where each file was recorded, by file-stem prefix: the five test scenes come from four places
+#: (ZARA1 and ZARA2 from one camera, as is the training-only ZARA3).
+LOCATIONS: dict[str, tuple[str, ...]] = {
+    "eth": ("biwi_eth",),
+    "hotel": ("biwi_hotel",),
+    "univ": ("students001", "students003", "uni_examples"),
+    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
+}
+SCENE_LOCATION: dict[str, str] = {"eth": "eth", "hotel": "hotel", "univ": "univ", "zara1": "zara", "zara2": "zara"}
+#: ``val_location="auto"``: fixed before any run, not chosen on results. The two BIWI scenes hold each
+#: other out (same campus camera, smallest training share); the UCY folds hold out HOTEL, the smallest
+#: location that is not their own, so the training set loses the least.
+AUTO_VAL_LOCATION: dict[str, str] = {"eth": "hotel", "hotel": "eth", "univ": "hotel", "zara1": "hotel", "zara2": "hotel"}
 
 
 def discover(raw_dir: Path) -> list[str]:
     """``"<split>/<stem>"`` of every ``*.txt`` in ``raw_dir``'s split folders, sorted."""
     return sorted(f"{split}/{path.stem}" for split in SPLIT_FOLDERS
                   for path in (raw_dir / split).glob("*.txt") if path.is_file())
+
+
+def location_of(stem: str) -> str | None:
+    """The :data:`LOCATIONS` key a file stem was recorded at, None for an unknown file."""
+    return next((loc for loc, prefixes in LOCATIONS.items() if stem.startswith(prefixes)), None)
+
+
+def resolve_val_location(scene: str | None, val_location: str | None) -> str | None:
+    """The training location ``data.val_location`` holds out for validation (None: the ``val/`` folders).
+
+    Raises:
+        ConfigError: an unknown location; ``auto`` for a scene the benchmark does not
+            have; the test scene's own location (validation would sit beside the test).
+    """
+    if val_location is None:
+        return None
+    value = str(val_location).strip().lower()
+    if value == "auto":
+        if scene not in AUTO_VAL_LOCATION:
+            raise ConfigError(f"data.val_location=auto: no fixed validation location for data.scene={scene}; "
+                              f"expected one of {', '.join(AUTO_VAL_LOCATION)} or a location: {', '.join(LOCATIONS)}")
+        return AUTO_VAL_LOCATION[scene]
+    if value not in LOCATIONS:
+        raise ConfigError(f"data.val_location={val_location}: unknown location; expected null, auto or one of "
+                          f"{', '.join(LOCATIONS)}")
+    if SCENE_LOCATION.get(str(scene)) == value:
+        raise ConfigError(f"data.val_location={value}: the test scene {scene} was recorded there; "
+                          "expected another training location, so validation measures transfer to a new place")
+    return value
+
+
+def splits_holding_out(names: list[str], location: str | None, *, folder: Path) -> dict[str, str]:
+    """Split of every recording used when validation is one training ``location``, held out whole.
+
+    ``location`` None keeps each file's folder split. Otherwise the files of
+    ``location`` (its ``train/`` and ``val/`` ones) are the validation split,
+    the other ``train/`` files train, ``test/`` stays the test, and the other
+    ``val/`` files are not used: they are the training locations' own later
+    minutes, which validation on a new place replaces.
+
+    Args:
+        names: ``"<split>/<stem>"`` as :func:`discover` returns them.
+        location: a :data:`LOCATIONS` key (see :func:`resolve_val_location`).
+        folder: the scene folder (for the message when ``location`` has no files).
+
+    Raises:
+        DataError: no ``train/`` or ``val/`` file of ``location`` in ``folder``.
+    """
+    folder_split = {name: name.partition("/")[0] for name in names}
+    if location is None:
+        return folder_split
+    held = {name for name, split in folder_split.items()
+            if split in ("train", "val") and location_of(name.partition("/")[2]) == location}
+    if not held:
+        raise DataError(f"data.val_location={location}: {folder} has no train/ or val/ file recorded there "
+                        f"(file names starting {', '.join(LOCATIONS[location])})")
+    out = {}
+    for name, split in folder_split.items():
+        if name in held:
+            out[name] = "val"
+        elif split != "val":
+            out[name] = split
+    return out
 
 
 def read_eth_ucy_recording(raw_dir: str | Path, name: str) -> Recording:
