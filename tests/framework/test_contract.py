@@ -7,10 +7,10 @@ import torch
 from trajpred.contract import Prediction, TrajectoryModel
 from trajpred.models.control_decoder import _ControlDecoder
 from trajpred.models.dynamics import Dynamics, KoopmanDynamics, LinearSSMDynamics
-from trajpred.models.encoders import _GraphMambaEncoder
+from trajpred.models.encoders import _GraphSequenceEncoder
 
 
-@pytest.mark.parametrize("abstract", [TrajectoryModel, Dynamics, _ControlDecoder, _GraphMambaEncoder])
+@pytest.mark.parametrize("abstract", [TrajectoryModel, Dynamics, _ControlDecoder, _GraphSequenceEncoder])
 def test_abstract_parts_cannot_be_instantiated(abstract) -> None:
     with pytest.raises(TypeError, match="abstract"):
         abstract()

@@ -52,6 +52,10 @@ def _set_keys(node, prefix: str = "") -> set[str]:
     return set().union(*(_set_keys(v, f"{prefix}{k}.") for k, v in node.items())) if node else set()
 
 
+#: Study knobs that exist only for the Mamba encoders.
+MAMBA_ONLY_KNOBS = {"encoder.expand"}
+
+
 def test_every_proposed_study_step_sets_the_same_knobs() -> None:
     """A step must not change when a default does: every proposed-model study file sets every study knob."""
     import yaml
@@ -61,6 +65,8 @@ def test_every_proposed_study_step_sets_the_same_knobs() -> None:
     for path in files:
         doc = yaml.safe_load(path.read_text())
         knobs[path.stem] = _set_keys({k: v for k, v in doc.items() if k not in ("defaults", "table", "row", "label")})
+        if {"override /encoder": "gru"} in doc["defaults"]:
+            knobs[path.stem] |= MAMBA_ONLY_KNOBS  # a GRU has no Mamba sizes to set
     every = set().union(*knobs.values())
     assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean", "system.nll_beta",
             "system.warmup_trains_cov"} <= every

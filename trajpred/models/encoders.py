@@ -4,12 +4,15 @@ Paper §"Graph mixed Mamba encoder" (eq. 9-13, Fig. 2). Both encoders first
 run the per-step :class:`~trajpred.models.graph_encoder.GraphEncoder`, then a
 Mamba model over each agent's sequence of graph features, and map the output at
 the last observed step (where every agent is present) to ``u_0``.
+:class:`GraphGRUEncoder` puts a GRU where the Mamba model is (an ablation, not
+the paper's).
 """
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
+import torch
 from torch import Tensor, nn
 
 from trajpred.models.arguments import require_positive_int
@@ -18,8 +21,8 @@ from trajpred.models.graph_encoder import GraphEncoder
 from trajpred.models.mamba import MambaStack
 
 
-class _GraphMambaEncoder(nn.Module, ABC):
-    """Shared parts: graph encoder, output head, forward over the batch fields."""
+class _GraphSequenceEncoder(nn.Module, ABC):
+    """Shared parts: graph encoder, output head, forward over the batch fields; subclasses give the sequence model."""
 
     def __init__(
         self,
@@ -85,7 +88,7 @@ class _GraphMambaEncoder(nn.Module, ABC):
         return self.head(out[:, -1])
 
 
-class SingleMambaEncoder(_GraphMambaEncoder):
+class SingleMambaEncoder(_GraphSequenceEncoder):
     """Graph encoder -> Mamba stack -> last step -> linear -> ``u_0`` (paper: "single Mamba").
 
     Args:
@@ -168,7 +171,7 @@ class SingleMambaEncoder(_GraphMambaEncoder):
         return self.mamba(h, mask)
 
 
-class MixedMambaEncoder(_GraphMambaEncoder):
+class MixedMambaEncoder(_GraphSequenceEncoder):
     r"""Mixed Mamba encoder (paper Fig. 2).
 
     With graph features ``h`` [A, T, hidden]:
@@ -245,3 +248,78 @@ class MixedMambaEncoder(_GraphMambaEncoder):
         f = self.forward_branch(h, mask)
         r = self.reversed_sequence(h, mask)
         return self.final(f + r * h, mask)
+
+
+class GraphGRUEncoder(_GraphSequenceEncoder):
+    r"""Graph encoder -> GRU -> last step -> linear -> ``u_0``: the paper's encoder with its Mamba model replaced.
+
+    Not in the paper: an ablation of the sequence model. The recurrent encoders of
+    Seq2Seq and GNN-RNN read the same history, so the swap tells whether the
+    Mamba model is what separates the proposed model from them. As in
+    :mod:`~trajpred.models.mamba`, a masked step takes zero time: each layer's
+    state is carried through it unchanged,
+
+    .. math::
+        h^{(l)}_t = m_t\, \mathrm{GRU}^{(l)}(h^{(l-1)}_t, h^{(l)}_{t-1}) + (1 - m_t)\, h^{(l)}_{t-1},
+        \quad h^{(l)}_{-1} = 0,
+
+    so an agent entering late starts from the zero state at its first observed step.
+
+    Args:
+        in_features, out_features, hidden, static_features, heads,
+        feature_scale, edge_bandwidth, dropout, relative, zero_head,
+        dense_attention, neighbours, read_heading: as in :class:`SingleMambaEncoder`.
+        n_layers: stacked GRU cells (each ``hidden`` wide).
+
+    Shapes:
+        as :class:`SingleMambaEncoder`.
+    """
+
+    def __init__(
+        self,
+        *,
+        in_features: int,
+        out_features: int,
+        hidden: int = 32,
+        static_features: int = 8,
+        n_layers: int = 1,
+        heads: int = 4,
+        feature_scale: Sequence[float] | None = None,
+        edge_bandwidth: float = 20.0,
+        relative: bool = False,
+        zero_head: bool = False,
+        dropout: float = 0.0,
+        dense_attention: bool = True,
+        neighbours: bool = True,
+        read_heading: bool = True,
+    ) -> None:
+        require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads)
+        super().__init__(
+            in_features=in_features,
+            out_features=out_features,
+            hidden=hidden,
+            static_features=static_features,
+            heads=heads,
+            feature_scale=feature_scale,
+            edge_bandwidth=edge_bandwidth,
+            relative=relative,
+            zero_head=zero_head,
+            dropout=dropout,
+            dense_attention=dense_attention,
+            neighbours=neighbours,
+            read_heading=read_heading,
+        )
+        self.cells = nn.ModuleList(nn.GRUCell(hidden, hidden) for _ in range(n_layers))
+
+    def sequence(self, h: Tensor, mask: Tensor) -> Tensor:
+        """The top layer's state at every step (0 before the first observed one). Shapes: [A, T, hidden]."""
+        state = [h.new_zeros(h.shape[0], h.shape[2]) for _ in self.cells]
+        keep = mask.unsqueeze(-1).to(h.dtype)
+        out = []
+        for t in range(h.shape[1]):
+            inp = h[:, t]
+            for layer, cell in enumerate(self.cells):
+                state[layer] = keep[:, t] * cell(inp, state[layer]) + (1 - keep[:, t]) * state[layer]
+                inp = state[layer]
+            out.append(inp)
+        return torch.stack(out, dim=1)

@@ -1,0 +1,12 @@
+# Graph encoder -> GRU (not the paper's: its Mamba model replaced, an ablation of the
+# sequence model against the recurrent encoders of Seq2Seq and GNN-RNN; model study s27).
+_target_: trajpred.models.encoders.GraphGRUEncoder
+_partial_: true
+hidden: 32
+n_layers: 1
+heads: 4
+relative: true  # as the Mamba encoders' defaults
+zero_head: false
+dense_attention: true
+neighbours: false
+read_heading: true
