@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
-from trajpred.registry import EXPERIMENT_DIR, rows
+from trajpred.registry import EXPERIMENT_DIR, PART_GROUPS, rows
 from trajpred.report.paper import PAPER_TABLE1, PAPER_TABLE2_SWITCHES, TABLE1_ROWS, TABLE2_ROWS, TABLE2_SWITCHES
 
 
@@ -52,22 +52,22 @@ def _set_keys(node, prefix: str = "") -> set[str]:
     return set().union(*(_set_keys(v, f"{prefix}{k}.") for k, v in node.items())) if node else set()
 
 
-#: Study knobs that exist only for the Mamba encoders.
-MAMBA_ONLY_KNOBS = {"encoder.expand"}
-
-
 def test_every_proposed_study_step_sets_the_same_knobs() -> None:
     """A step must not change when a default does: every proposed-model study file sets every study knob."""
     import yaml
 
     files = sorted(EXPERIMENT_DIR.glob("study_s*.yaml"))
-    knobs = {}
+    knobs, options = {}, {}
     for path in files:
         doc = yaml.safe_load(path.read_text())
         knobs[path.stem] = _set_keys({k: v for k, v in doc.items() if k not in ("defaults", "table", "row", "label")})
-        if {"override /encoder": "gru"} in doc["defaults"]:
-            knobs[path.stem] |= MAMBA_ONLY_KNOBS  # a GRU has no Mamba sizes to set
+        chosen = {k.removeprefix("override /"): v for d in doc["defaults"] for k, v in d.items()}
+        options[path.stem] = {g: set(yaml.safe_load((EXPERIMENT_DIR.parent / g / f"{chosen[g]}.yaml").read_text()))
+                              for g in PART_GROUPS if g in chosen}
     every = set().union(*knobs.values())
+    for name, parts in options.items():
+        # a knob of a part group that the file's chosen option does not have (a GRU has no Mamba `expand`)
+        knobs[name] |= {k for k in every if k.split(".")[0] in parts and k.split(".")[1] not in parts[k.split(".")[0]]}
     assert {"model.context_dim", "model.comoving", "decoder.stable", "system.nll_trains_mean", "system.nll_beta",
             "system.warmup_trains_cov"} <= every
     assert {name: sorted(every - keys) for name, keys in knobs.items() if keys != every} == {}
