@@ -27,6 +27,8 @@ from trajpred.registry import rows as registry_rows
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.layout import TABLES
 from trajpred.run_settings import changed_settings
+from trajpred.runs.record import RUN_LOCK
+from trajpred.runs.supersede import set_aside
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
 SWEEP_LOCK = ".sweep.lock"
@@ -81,6 +83,17 @@ def stale_runs(finished: list[tuple[str, str, int]], *, rows: dict[str, str], ou
             if changed_settings(cfg, out / dataset / row / f"seed{seed}"):
                 stale.add((dataset, row, seed))
     return stale
+
+
+def set_aside_stale(run_dir: Path) -> None:
+    """Move a stale finished run's files (its ``.hydra/`` and log too) aside before its job trains it again.
+
+    Under the run's own lock, so a job training there by hand is never moved (it refuses instead).
+    """
+    with exclusive(run_dir / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here"):
+        aside = set_aside(run_dir, leave=(RUN_LOCK,))
+    if aside is not None:
+        print(f"the earlier finished record moved to {aside}", flush=True)
 
 
 def sweep_command(*, table: str, datasets: list[str], seeds: list[int], preset: str, out: Path, jobs: int,
@@ -168,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
             # Two sweeps into one --out interleave Lightning's CSV logs: the second refuses.
             with exclusive(out / SWEEP_LOCK, busy=f"--out {out}: another sweep is writing there; "
                                                   "wait for it to finish or pass another --out"):
+                for dataset, row, seed in sorted(stale):
+                    set_aside_stale(out / dataset / row / f"seed{seed}")
                 proc = subprocess.run(cmd, cwd=REPO_ROOT)
         except TrajpredError as err:
             print(f"error: {err}", file=sys.stderr)

@@ -25,7 +25,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from trajpred import REPO_ROOT
 from trajpred.errors import ConfigError, TrajpredError, user_error
@@ -35,11 +35,10 @@ from trajpred.text_table import aligned
 from trajpred.ownership import exclusive
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
+from trajpred.runs.supersede import set_aside
 from trajpred.runs.load import differing_weights, load_checkpoint_state
-from trajpred.runs.record import RunRecord
+from trajpred.runs.record import RUN_LOCK, RunRecord
 
-#: Held while a process runs in a run directory (see :func:`trajpred.ownership.exclusive`).
-RUN_LOCK = ".run.lock"
 
 
 def git_commit() -> str | None:
@@ -142,6 +141,23 @@ def own_checkpoint(path: str | None, checkpoints: Path) -> str | None:
     return None
 
 
+def moved_checkpoint(cfg: DictConfig, run_dir: Path, aside: Path) -> None:
+    """Point ``cfg.ckpt_path`` at its new place when it was a file of ``run_dir`` that moved to ``aside``.
+
+    Resuming a finished run in its own directory (to train it further) names a
+    checkpoint the superseded record took with it.
+    """
+    path = cfg.get("ckpt_path")
+    if not path:
+        return
+    resolved = Path(str(path)).expanduser().resolve()
+    if resolved.is_relative_to(run_dir.resolve()) and not resolved.exists():
+        moved = aside / resolved.relative_to(run_dir.resolve())
+        if moved.exists():
+            with open_dict(cfg):
+                cfg.ckpt_path = str(moved)
+
+
 #: Rank variables of the launchers DDP runs under: Lightning's own (LOCAL_RANK, NODE_RANK), torchrun (RANK),
 #: SLURM with several tasks (SLURM_PROCID).
 RANK_VARIABLES = ("LOCAL_RANK", "NODE_RANK", "RANK", "SLURM_PROCID")
@@ -178,15 +194,20 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
     # Hydra composes every group; a model that never builds a part (a baseline's encoder) does not list it.
     choices = {k: v for k, v in hc.runtime.choices.items()
                if not k.startswith("hydra") and (k not in PART_GROUPS or k in cfg.model)}
-    if cfg.get("skip_if_done"):
-        previous = RunRecord.read(run_dir)
-        if previous.ok:
+    previous = RunRecord.read(run_dir)
+    if previous.ok:
+        if cfg.get("skip_if_done"):
             changed = changed_settings(cfg, run_dir)
             if not changed:
                 print(f"finished earlier, skipped: {run_dir}")
                 return previous.to_json()
             more = f" (+{len(changed) - 3} more)" if len(changed) > 3 else ""
             print(f"finished earlier with other settings, training again: {run_dir} ({'; '.join(changed[:3])}{more})")
+        # Hydra wrote this job's .hydra/ and log before the task started; everything else is the earlier run's.
+        aside = set_aside(run_dir, leave=(RUN_LOCK, ".hydra", f"{hc.job.name}.log"))
+        if aside is not None:
+            print(f"the earlier finished record moved to {aside}")
+            moved_checkpoint(cfg, run_dir, aside)
     record = RunRecord(
         table=cfg.get("table"), row=cfg.get("row"), label=cfg.get("label") or choices.get("model"),
         model=choices.get("model"), choices=choices, seed=int(cfg.seed), scored=cfg.system.get("scored", "all"),

@@ -127,4 +127,11 @@ def test_skip_if_done_reuses_a_finished_run_only_under_the_same_settings(raw_rou
     assert "system.miss_threshold: 2.0 -> 1.0" in other.stdout
     redone = json.loads((tmp_path / "cv_skip" / "metrics.json").read_text())
     assert redone["status"] == "ok" and redone["metrics"]["round"]["MR"] >= first["metrics"]["round"]["MR"]
+    # nothing lost: the first record, its config and checkpoint moved aside whole, named as superseded
+    (aside,) = tmp_path.glob("cv_skip.superseded-*")
+    assert f"moved to {aside}" in other.stdout
+    assert json.loads((aside / "metrics.json").read_text()) == first
+    assert "miss_threshold: 2.0" in (aside / "config.yaml").read_text()
+    assert (aside / "checkpoints" / "last.ckpt").is_file() and (tmp_path / "cv_skip" / "checkpoints" / "last.ckpt").is_file()
+    assert "miss_threshold: 1.0" in (tmp_path / "cv_skip" / "config.yaml").read_text()
 

@@ -70,6 +70,13 @@ def test_a_finished_sweep_trains_again_only_the_runs_whose_settings_changed(raw,
     assert other.returncode == 0, other.stderr[-2000:]
     assert "0 runs finished, 2 to run (2 of them finished earlier under other settings)" in other.stdout
     assert all((out / "round" / row / "seed0" / "metrics.json").stat().st_mtime_ns != stamp[row] for row in stamp)
+    for row in stamp:  # nothing lost: each earlier run, its own .hydra/ included, moved aside before its job started
+        (aside,) = (out / "round" / row).glob("seed0.superseded-*")
+        assert (aside / "metrics.json").stat().st_mtime_ns == stamp[row]
+        assert "system.miss_threshold" not in (aside / ".hydra" / "overrides.yaml").read_text()
+        assert "system.miss_threshold=1.0" in (out / "round" / row / "seed0" / ".hydra" / "overrides.yaml").read_text()
+    again = subprocess.run([*args, "system.miss_threshold=1.0"], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert "2 runs finished, 0 to run" in again.stdout, again.stdout[-2000:]  # the superseded copies count for nothing
 
 
 def test_registry_has_every_table2_row_and_table1_rows_with_configs():

@@ -21,6 +21,7 @@ import pandas as pd
 from trajpred.metric_names import METRICS
 from trajpred.registry import PART_GROUPS as SWITCH_FIELDS
 from trajpred.runs.record import METRICS_FILE, RunRecord
+from trajpred.runs.supersede import is_superseded
 
 #: Columns of :func:`collect_runs`, in order.
 COLUMNS: tuple[str, ...] = (
@@ -38,7 +39,9 @@ def find_metrics_files(roots: Sequence[Path | str]) -> list[Path]:
 
     A root may also be a ``metrics.json`` file itself. Overlapping roots are
     fine: files are deduplicated by resolved path. Symlinked directories are not
-    followed, so a link loop cannot hang the report.
+    followed, so a link loop cannot hang the report. Records a later run of the
+    same directory superseded (:mod:`trajpred.runs.supersede`) are skipped
+    below a root; a root that is one is read.
     """
     seen: set[Path] = set()
     found: list[Path] = []
@@ -46,11 +49,11 @@ def find_metrics_files(roots: Sequence[Path | str]) -> list[Path]:
         if root.is_file():
             candidates = [root] if root.name == METRICS_FILE else []
         else:
-            candidates = [
-                Path(dirpath) / METRICS_FILE
-                for dirpath, _dirs, files in os.walk(root)
-                if METRICS_FILE in files
-            ]
+            candidates = []
+            for dirpath, dirs, files in os.walk(root):
+                dirs[:] = [d for d in dirs if not is_superseded(d)]
+                if METRICS_FILE in files:
+                    candidates.append(Path(dirpath) / METRICS_FILE)
         for path in candidates:
             resolved = path.resolve()
             if resolved not in seen:
