@@ -11,6 +11,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from trajpred.registry import PART_GROUPS
+from trajpred.runs.record import CONFIG_FILE
 
 #: Settings that say where or how visibly a run works, not what it computes: a finished run with
 #: other values of these is still the same run. The dense attention switches choose between two
@@ -44,6 +45,11 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "system.nll_beta": 0.0,
     "system.nll_trains_mean": True,
     "system.warmup_trains_cov": False,
+}
+#: Settings that change how a run's checkpoint was chosen, not the model, with their defaults: reports
+#: name the ones a run set, and say when one table mixes them.
+PROTOCOL_SETTINGS: dict[str, object] = {
+    "data.val_location": None,
 }
 #: Settings removed after runs were made, with the value at which those runs computed what the code does now:
 #: a finished run that has the key at this value is the same run as a request without it.
@@ -115,7 +121,7 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
     record without ``config.yaml`` has
     nothing to compare with and is reused.
     """
-    stored = Path(run_dir) / "config.yaml"
+    stored = Path(run_dir) / CONFIG_FILE
     if not stored.exists():
         return []  # a record without its config (written by hand or by another tool): nothing to compare with
     try:
@@ -132,3 +138,32 @@ def changed_settings(cfg: DictConfig, run_dir: Path) -> list[str]:
             del old[key]
     keys = sorted(k for k in set(old) | set(new) if old.get(k, ABSENT) != new.get(k, ABSENT))
     return [f"{k}: {old.get(k, ABSENT)} -> {new.get(k, ABSENT)}" for k in keys]
+
+
+def protocol_of(config_file: Path) -> str:
+    """The :data:`PROTOCOL_SETTINGS` a run's ``config.yaml`` sets away from their defaults (``key=value; ...``).
+
+    ``""``: the defaults, which is also what a run without a readable config
+    (one made before the file, or by another tool) is taken to have used.
+    """
+    try:
+        flat = _flat(OmegaConf.to_container(OmegaConf.load(config_file), resolve=False))
+    except Exception:  # missing or unreadable: no evidence of a protocol other than the default
+        return ""
+    return "; ".join(f"{key}={flat[key]}" for key, default in PROTOCOL_SETTINGS.items()
+                     if key in flat and flat[key] != default)
+
+
+def describe_protocols(protocols) -> str | None:
+    """One line on the validation protocols of a group of runs (``None``: all the defaults).
+
+    A table from one group is one protocol; a group that mixes them is said to,
+    since its means would silently mix checkpoints chosen in different ways.
+    """
+    found = sorted(set(protocols))
+    if found == [""] or not found:
+        return None
+    named = [p or "the default validation" for p in found]
+    if len(found) == 1:
+        return f"checkpoints chosen under {named[0]}"
+    return f"mixes validation protocols ({'; '.join(named)}): keep each protocol's runs in their own --out"

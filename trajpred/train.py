@@ -28,6 +28,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from trajpred import REPO_ROOT
+from trajpred.atomic import write_text_atomic
 from trajpred.errors import ConfigError, TrajpredError, user_error
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
@@ -37,7 +38,7 @@ from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
 from trajpred.runs.supersede import set_aside
 from trajpred.runs.load import differing_weights, load_checkpoint_state
-from trajpred.runs.record import RUN_LOCK, RunRecord
+from trajpred.runs.record import CONFIG_FILE, RUN_LOCK, RunRecord
 
 
 
@@ -216,7 +217,7 @@ def _run(cfg: DictConfig, hc, run_dir: Path) -> dict:
     record.write(run_dir)
     dataset = str(cfg.data.name)
     try:
-        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        write_text_atomic(run_dir / CONFIG_FILE, OmegaConf.to_yaml(cfg, resolve=True))
         results, best_val = fit_and_test(cfg, run_dir)
         record.status, record.metrics, record.best_val_ADE = "ok", {dataset: results}, best_val
         print(format_metrics(dataset, str(record.label), results))

@@ -20,13 +20,14 @@ import pandas as pd
 
 from trajpred.metric_names import METRICS
 from trajpred.registry import PART_GROUPS as SWITCH_FIELDS
-from trajpred.runs.record import METRICS_FILE, RunRecord
+from trajpred.runs.record import CONFIG_FILE, METRICS_FILE, RunRecord
 from trajpred.runs.supersede import is_superseded
+from trajpred.run_settings import protocol_of
 
 #: Columns of :func:`collect_runs`, in order.
 COLUMNS: tuple[str, ...] = (
     "run_dir", "status", "error", "table", "row", "label", "model", "seed",
-    "scored", "dataset", *SWITCH_FIELDS, "git_commit", "mtime", *METRICS,
+    "scored", "protocol", "dataset", *SWITCH_FIELDS, "git_commit", "mtime", *METRICS,
 )
 
 # When one (table, row, dataset, seed) has several runs, the sweep must treat it
@@ -76,6 +77,7 @@ def parse_run(path: Path) -> list[dict[str, Any]]:
     except OSError:
         pass
     record = RunRecord.read(path)
+    base["protocol"] = protocol_of(path.parent / CONFIG_FILE)
     base.update(
         status=record.status, error=record.error, table=record.table, row=record.row, label=record.label,
         model=record.model, seed=record.seed, scored=record.scored, git_commit=record.git_commit,
@@ -93,7 +95,7 @@ def collect_runs(roots: Sequence[Path | str]) -> pd.DataFrame:
     """One row per (run, dataset) for every ``metrics.json`` below ``roots``.
 
     Columns: :data:`COLUMNS` — ``run_dir, status, error, table, row, label,
-    model, seed, scored, dataset, encoder, decoder, dynamics, git_commit,
+    model, seed, scored, protocol`` (:func:`~trajpred.run_settings.protocol_of`; ``""`` the defaults), ``dataset, encoder, decoder, dynamics, git_commit,
     mtime`` and the six metrics (float, NaN = not available). ``seed`` is a
     nullable integer. A run without metrics (failed / running) gives one row
     whose ``dataset`` is its configured ``choices.data`` (or missing).

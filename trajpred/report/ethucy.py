@@ -24,6 +24,7 @@ from trajpred.metric_names import METRICS
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.layout import DASH, fmt_mean_std
 from trajpred.report.render import latex_escape
+from trajpred.run_settings import describe_protocols
 
 NAME = "ethucy"
 SCENE_NAMES = {"eth": "ETH", "hotel": "HOTEL", "univ": "UNIV", "zara1": "ZARA1", "zara2": "ZARA2"}
@@ -58,6 +59,7 @@ class EthRow:
     average: dict[str, tuple[Optional[float], Optional[float]]] = field(default_factory=dict)
     seeds: int = 0  # seeds that finished all five scenes
     partial: str = ""  # e.g. "eth: 2 seeds" where a scene has another count
+    protocol: str = ""  # how its checkpoints were chosen, where not the default (describe_protocols)
 
 
 def _mean(values: pd.Series) -> Optional[float]:
@@ -78,6 +80,7 @@ def _our_row(key: str, runs: pd.DataFrame) -> EthRow:
     row.seeds = len(complete)
     if len(set(counts.values())) > 1:
         row.partial = "seeds per scene: " + ", ".join(f"{scene} {n}" for scene, n in counts.items())
+    row.protocol = describe_protocols(ok["protocol"]) or ""
     done = ok[ok["seed"].isin(complete)]
     for metric in METRICS:
         avg = done.groupby("seed")[metric].mean().dropna()
@@ -135,6 +138,7 @@ LEGEND = ("ETH/UCY, leave one scene out, 8 observed / 12 predicted steps at 2.5 
 
 def _notes(rows: list[EthRow]) -> list[str]:
     notes = [f"{r.label}: {r.partial}" for r in rows if r.partial]
+    notes += [f"{r.label}: {r.protocol}" for r in rows if r.protocol]
     sources = sorted({r.source for r in rows if r.source != "ours"})
     return notes + [f"published: {s}" for s in sources]
 

@@ -26,6 +26,7 @@ from typing import Any, Optional, Sequence
 import pandas as pd
 
 from trajpred.metric_names import METRICS
+from trajpred.run_settings import describe_protocols
 from trajpred.report.paper import (
     TABLE2_ROWS,
     TABLE2_SWITCHES,
@@ -363,6 +364,9 @@ def build_table(runs: pd.DataFrame, table: str, *, datasets: Optional[Sequence[s
             note = f"Rows marked 'paper, {ref[0]}' are the numbers printed in the paper."
         blocks.append(Block(dataset=dataset, scored=scored, rows=rows, note=note))
 
+    protocol = describe_protocols(mine.drop_duplicates("run_dir")["protocol"])
+    if protocol:
+        notes.warn(f"{table}: {protocol}")
     commits = sorted({c for c in mine["git_commit"] if _none(c) is not None})
     return Table(name=table, blocks=blocks, footnotes=notes.footnotes, warnings=notes.warnings,
                  decimals=decimals, n_runs=int(mine["run_dir"].nunique()), commits=commits)

@@ -15,6 +15,7 @@ import pandas as pd
 
 from trajpred.atomic import write_text_atomic
 from trajpred.report.layout import fmt_mean_std, fmt_number
+from trajpred.run_settings import describe_protocols
 
 NAME = "study"
 SHOWN = ("ADE", "FDE", "ANLL")
@@ -51,11 +52,13 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """One line per (dataset, row): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
     ok = runs[(runs["table"] == NAME) & (runs["status"] == "ok")]
     ok = ok.sort_values("mtime").drop_duplicates(["dataset", "row", "seed"], keep="last")
+    protocols = ok.groupby("row")["protocol"].agg(list).to_dict()  # the average's runs: its row's, every scene
     ok = _with_eth_ucy_average(ok)
     records = []
     for (dataset, row), g in ok.groupby(["dataset", "row"], sort=True):
         rec = {"dataset": dataset, "row": row, "label": g["label"].dropna().iloc[-1] if g["label"].notna().any() else row,
-               "seeds": int(len(g)), "worst_ADE": float(g["ADE"].max())}
+               "seeds": int(len(g)), "worst_ADE": float(g["ADE"].max()),
+               "protocol": describe_protocols(protocols.get(row, [])) or ""}
         for metric in SHOWN:
             rec[metric] = float(g[metric].mean())
             rec[f"{metric}_std"] = float(g[metric].std(ddof=1)) if len(g) > 1 else math.nan
@@ -72,6 +75,9 @@ def render_markdown(frame: pd.DataFrame, decimals: int = 3) -> str:
             out.append(f"| {r.label} | " + " | ".join(cells) + f" | {fmt_number(r.worst_ADE, decimals)} | {r.seeds} |")
         out.append("")
     out.append("Mean ± sample std (ddof=1) over seeds; each step adds one fix to the step before it.")
+    chosen = frame.drop_duplicates("label")
+    protocols = [f"- {r.label}: {r.protocol}" for r in chosen.itertuples(index=False) if r.protocol]
+    out += ["", *protocols] if protocols else []
     return "\n".join(out) + "\n"
 
 

@@ -19,6 +19,8 @@ from trajpred.metric_names import METRICS
 from trajpred.ownership import owner_is_gone
 
 METRICS_FILE = "metrics.json"
+#: The run's fully resolved config, written beside the record.
+CONFIG_FILE = "config.yaml"
 #: Held in a run directory while a process runs there (:func:`trajpred.ownership.exclusive`).
 RUN_LOCK = ".run.lock"
 STATUSES = ("ok", "failed", "running")
