@@ -78,9 +78,11 @@ ENCODERS = ("mixed", "single")
 DECODERS = ("graph", "nograph")
 DYNAMICS = ("ssm", "koopman")
 COMBOS: tuple[tuple[str, str, str], ...] = tuple(itertools.product(ENCODERS, DECODERS, DYNAMICS))
-#: Options of H8 (mixed/graph/ssm) beyond its defaults, each benchmarked as its own row: label -> overrides.
-VARIANTS: dict[str, tuple[str, ...]] = {
-    "mixed/graph/ssm, agent frame (s20)": ("model.agent_frame=true",),
+#: Options of H8 (graph decoder, ssm dynamics) beyond its defaults, each benchmarked as its own row:
+#: label -> (encoder option, overrides).
+VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "mixed/graph/ssm, agent frame (s20)": ("mixed", ("model.agent_frame=true",)),
+    "gru/graph/ssm (s27: a GRU in place of Mamba)": ("gru", ()),
 }
 #: Every Table-1 baseline (paper order), each benchmarked with its default config.
 BASELINES: tuple[str, ...] = tuple(key for key in TABLE1_ROWS if key != "proposed")
@@ -211,7 +213,7 @@ def _bench_model(*, data: str, model: str, encoder: str | None, decoder: str | N
                  sizes: Sizes, variant: str | None = None) -> tuple[torch.nn.Module, int, int, float]:
     """The model as ``run.py`` composes it (seed 0) and the data's ``obs_len``, ``pred_len`` and step (s)."""
     torch.manual_seed(0)
-    extra = VARIANTS[variant] if variant is not None else ()
+    extra = VARIANTS[variant][1] if variant is not None else ()
     cfg = compose_model_config(data=data, model=model, encoder=encoder or "mixed", decoder=decoder or "graph",
                                dynamics=dynamics or "ssm", overrides=(*model_overrides(sizes, model), *extra))
     return build_model(cfg), int(cfg.data.obs_len), int(cfg.data.pred_len), 1.0 / float(cfg.data.sample_rate)
@@ -379,8 +381,8 @@ def _run(*, data: str, combos, baselines, sizes: Sizes, log) -> dict:
     log(machine_line(info))
     t0 = time.perf_counter()
     specs = [{"model": "proposed", "encoder": e, "decoder": d, "dynamics": y} for e, d, y in combos]
-    specs += [{"model": "proposed", "encoder": "mixed", "decoder": "graph", "dynamics": "ssm", "variant": v}
-              for v in VARIANTS]
+    specs += [{"model": "proposed", "encoder": enc, "decoder": "graph", "dynamics": "ssm", "variant": v}
+              for v, (enc, _) in VARIANTS.items()]
     specs += [{"model": b, "encoder": None, "decoder": None, "dynamics": None} for b in baselines]
     rows = []
     for spec in specs:
