@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from trajpred.registry import PART_GROUPS
@@ -46,6 +47,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
     "system.nll_trains_mean": True,
     "system.warmup_trains_cov": False,
 }
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: Settings that change how a run's checkpoint was chosen, not the model, with their defaults: reports
 #: name the ones a run set, and say when one table mixes them.
 PROTOCOL_SETTINGS: dict[str, object] = {
@@ -147,7 +149,8 @@ def protocol_of(config_file: Path) -> str:
     (one made before the file, or by another tool) is taken to have used.
     """
     try:
-        flat = _flat(OmegaConf.to_container(OmegaConf.load(config_file), resolve=False))
+        # plain safe YAML (the file is resolved), C-parsed where PyYAML has it: OmegaConf.load costs ~35 ms a run
+        flat = _flat(yaml.load(Path(config_file).read_text(encoding="utf-8"), Loader=_YAML_LOADER))
     except Exception:  # missing or unreadable: no evidence of a protocol other than the default
         return ""
     return "; ".join(f"{key}={flat[key]}" for key, default in PROTOCOL_SETTINGS.items()

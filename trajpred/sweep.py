@@ -27,7 +27,7 @@ from trajpred.registry import rows as registry_rows
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.layout import TABLES
 from trajpred.run_settings import changed_settings
-from trajpred.runs.record import RUN_LOCK
+from trajpred.runs.record import RUN_LOCK, hold_run_dir
 from trajpred.runs.supersede import set_aside
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
@@ -90,7 +90,7 @@ def set_aside_stale(run_dir: Path) -> None:
 
     Under the run's own lock, so a job training there by hand is never moved (it refuses instead).
     """
-    with exclusive(run_dir / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here"):
+    with hold_run_dir(run_dir):
         aside = set_aside(run_dir, leave=(RUN_LOCK,))
     if aside is not None:
         print(f"the earlier finished record moved to {aside}", flush=True)

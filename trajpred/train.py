@@ -33,13 +33,11 @@ from trajpred.errors import ConfigError, TrajpredError, user_error
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
 from trajpred.text_table import aligned
-from trajpred.ownership import exclusive
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
 from trajpred.runs.supersede import set_aside
 from trajpred.runs.load import differing_weights, load_checkpoint_state
-from trajpred.runs.record import CONFIG_FILE, RUN_LOCK, RunRecord
-
+from trajpred.runs.record import CONFIG_FILE, RUN_LOCK, RunRecord, hold_run_dir
 
 
 def git_commit() -> str | None:
@@ -182,7 +180,7 @@ def main(cfg: DictConfig) -> dict:
         fit_and_test(cfg, run_dir)
         return {}
     try:
-        with exclusive(run_dir / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here"):
+        with hold_run_dir(run_dir):
             return _run(cfg, hc, run_dir)
     except TrajpredError as err:  # only the lock raises this far; the run's own errors are recorded in _run
         print(f"error: {err}", file=sys.stderr)

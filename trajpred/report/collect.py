@@ -63,7 +63,7 @@ def find_metrics_files(roots: Sequence[Path | str]) -> list[Path]:
     return sorted(found)
 
 
-def parse_run(path: Path) -> list[dict[str, Any]]:
+def parse_run(path: Path, *, protocol: bool = True) -> list[dict[str, Any]]:
     """Records (one per dataset) for the run whose ``metrics.json`` is ``path``.
 
     Never raises for a bad file (see :meth:`~trajpred.runs.record.RunRecord.read`):
@@ -77,7 +77,7 @@ def parse_run(path: Path) -> list[dict[str, Any]]:
     except OSError:
         pass
     record = RunRecord.read(path)
-    base["protocol"] = protocol_of(path.parent / CONFIG_FILE)
+    base["protocol"] = protocol_of(path.parent / CONFIG_FILE) if protocol else ""
     base.update(
         status=record.status, error=record.error, table=record.table, row=record.row, label=record.label,
         model=record.model, seed=record.seed, scored=record.scored, git_commit=record.git_commit,
@@ -91,16 +91,19 @@ def parse_run(path: Path) -> list[dict[str, Any]]:
             for ds, values in record.metrics.items()]
 
 
-def collect_runs(roots: Sequence[Path | str]) -> pd.DataFrame:
+def collect_runs(roots: Sequence[Path | str], *, protocols: bool = True) -> pd.DataFrame:
     """One row per (run, dataset) for every ``metrics.json`` below ``roots``.
 
     Columns: :data:`COLUMNS` — ``run_dir, status, error, table, row, label,
-    model, seed, scored, protocol`` (:func:`~trajpred.run_settings.protocol_of`; ``""`` the defaults), ``dataset, encoder, decoder, dynamics, git_commit,
-    mtime`` and the six metrics (float, NaN = not available). ``seed`` is a
-    nullable integer. A run without metrics (failed / running) gives one row
-    whose ``dataset`` is its configured ``choices.data`` (or missing).
+    model, seed, scored, protocol, dataset, encoder, decoder, dynamics,
+    git_commit, mtime`` and the six metrics (float, NaN = not available).
+    ``seed`` is a nullable integer. ``protocol`` is
+    :func:`~trajpred.run_settings.protocol_of` of the run's ``config.yaml``
+    (``""``: the defaults, and always with ``protocols=False``, which reads no
+    config). A run without metrics (failed / running) gives one row whose
+    ``dataset`` is its configured ``choices.data`` (or missing).
     """
-    records = [rec for path in find_metrics_files(roots) for rec in parse_run(path)]
+    records = [rec for path in find_metrics_files(roots) for rec in parse_run(path, protocol=protocols)]
     frame = pd.DataFrame.from_records(records, columns=list(COLUMNS))
     frame["seed"] = frame["seed"].astype("Int64")
     frame["mtime"] = frame["mtime"].astype("float64")
@@ -126,7 +129,7 @@ def status_of_runs(roots: Sequence[Path | str]) -> dict[RunKey, str]:
     out, so the sweep will simply run them again. Note that a run killed
     without a chance to write a final status stays ``running``.
     """
-    frame = collect_runs(roots)
+    frame = collect_runs(roots, protocols=False)  # the keys and statuses only: no run's config.yaml is read
     result: dict[RunKey, str] = {}
     for rec in frame.itertuples(index=False):
         table, row = _na_to_none(rec.table), _na_to_none(rec.row)

@@ -16,7 +16,7 @@ from typing import Any
 
 from trajpred.atomic import write_json_atomic
 from trajpred.metric_names import METRICS
-from trajpred.ownership import owner_is_gone
+from trajpred.ownership import exclusive, owner_is_gone
 
 METRICS_FILE = "metrics.json"
 #: The run's fully resolved config, written beside the record.
@@ -24,6 +24,15 @@ CONFIG_FILE = "config.yaml"
 #: Held in a run directory while a process runs there (:func:`trajpred.ownership.exclusive`).
 RUN_LOCK = ".run.lock"
 STATUSES = ("ok", "failed", "running")
+
+
+def hold_run_dir(run_dir: Path):
+    """Hold ``run_dir``'s :data:`RUN_LOCK` for a block, or refuse at once (:func:`trajpred.ownership.exclusive`).
+
+    One process at a time works in a run directory: two would interleave
+    Lightning's CSV logs and overwrite each other's record.
+    """
+    return exclusive(Path(run_dir) / RUN_LOCK, busy=f"{run_dir}: another process is running this configuration here")
 
 
 class _Malformed(ValueError):
