@@ -194,7 +194,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.table in TABLES:
         report_argv += ["--datasets", ",".join(datasets)]
     report_main(report_argv)
-    return 0
+    return unfinished_exit(out, record_table, wanted_runs)
+
+
+def unfinished_exit(out: Path, table: str, wanted: list[tuple[str, str, int]]) -> int:
+    """1, naming them, where any asked-for run has no ``ok`` record after the sweep; else 0.
+
+    A failed job leaves its record and lets the multirun go on, so the multirun
+    itself exits 0: without this a script (``make table2``) could not tell.
+    """
+    done = status_of_runs([out]) if out.exists() else {}
+    missing = [(d, r, s, done.get((table, r, d, s), "missing")) for d, r, s in wanted
+               if done.get((table, r, d, s)) != "ok"]
+    if not missing:
+        return 0
+    print(f"error: {len(missing)} of {len(wanted)} runs did not finish (their records hold the error; "
+          "run the same command again to retry only these):", file=sys.stderr)
+    for dataset, row, seed, status in missing:
+        print(f"  {status}: {out / dataset / row / f'seed{seed}'}", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

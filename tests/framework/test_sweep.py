@@ -153,3 +153,30 @@ def test_bad_sweep_arguments_stop_before_any_job(argv, named, tmp_path, capsys):
     assert stop.value.code == 2
     assert named in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing was started or written
+
+
+def test_the_sweep_exits_1_naming_each_asked_run_without_an_ok_record(tmp_path, capsys):
+    # A failed job lets the multirun go on and exit 0; the sweep's own status must still tell a script.
+    from trajpred.sweep import unfinished_exit
+
+    def record(row: str, seed: int, status: str) -> None:
+        d = tmp_path / "round" / row / f"seed{seed}"
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps({
+            "status": status, "error": None if status == "ok" else "boom", "table": "table2", "row": row,
+            "label": row, "model": "proposed", "seed": seed, "scored": "all", "choices": {"data": "round"},
+            "metrics": {"round": {"ADE": 1.0}} if status == "ok" else {}}))
+
+    record("H1", 0, "ok")
+    record("H1", 1, "failed")
+    record("H2", 0, "running")
+    wanted = [("round", "H1", 0), ("round", "H1", 1), ("round", "H2", 0), ("round", "H3", 0)]
+    assert unfinished_exit(tmp_path, "table2", wanted) == 1
+    err = capsys.readouterr().err
+    assert "3 of 4 runs did not finish" in err
+    for status, run in (("failed", "H1/seed1"), ("running", "H2/seed0"), ("missing", "H3/seed0")):
+        assert f"  {status}: {tmp_path / 'round' / run}\n" in err
+    assert "H1/seed0" not in err
+    assert unfinished_exit(tmp_path, "table2", wanted[:1]) == 0
+    assert unfinished_exit(tmp_path, "table1", []) == 0
+    assert unfinished_exit(tmp_path / "absent", "table2", wanted[:1]) == 1
