@@ -55,8 +55,16 @@ def test_ethucy_and_study_tables_note_each_row_chosen_under_another_protocol(mak
     runs = collect_runs([tmp_path / "outputs"])
     md = ethucy.render_markdown(ethucy.build_rows(runs))
     assert "- Seq2Seq: checkpoints chosen under data.val_location=auto" in md and "- CV:" not in md
-    frame = study.summary(runs)
-    assert set(frame["protocol"]) == {"checkpoints chosen under data.val_location=auto"}  # the average's too
     assert md.count("val_location") == 1
-    assert study.render_markdown(frame).endswith(
-        "- label of s27_gru_encoder: checkpoints chosen under data.val_location=auto\n")
+    # The same study row on the highway under the default validation: its highway line carries no note.
+    make_run("st/highway", table="study", row="s27_gru_encoder", data="sim_highway", values=metrics(0.3))
+    frame = study.summary(collect_runs([tmp_path / "outputs"]))
+    notes = dict(zip(frame["dataset"], frame["protocol"]))
+    auto = "checkpoints chosen under data.val_location=auto"
+    assert notes == {"sim_highway": "", "eth_ucy (5-scene average)": auto,
+                     **{ethucy.dataset_key(s): auto for s in SCENES}}
+    blocks = study.render_markdown(frame).split("### ")[1:]
+    assert len(blocks) == 7
+    for block in blocks:
+        noted = f"- label of s27_gru_encoder: {auto}" in block
+        assert noted == (not block.startswith("sim_highway")), block

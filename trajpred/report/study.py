@@ -52,13 +52,17 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """One line per (dataset, row): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
     ok = runs[(runs["table"] == NAME) & (runs["status"] == "ok")]
     ok = ok.sort_values("mtime").drop_duplicates(["dataset", "row", "seed"], keep="last")
-    protocols = ok.groupby("row")["protocol"].agg(list).to_dict()  # the average's runs: its row's, every scene
+    # An ETH/UCY average's runs are its row's runs on every scene; any other line's are its own.
+    eth = ok[ok["dataset"].str.startswith("eth_ucy_")]
+    eth_protocols = eth.groupby("row")["protocol"].agg(list).to_dict()
     ok = _with_eth_ucy_average(ok)
     records = []
     for (dataset, row), g in ok.groupby(["dataset", "row"], sort=True):
+        average = dataset.startswith("eth_ucy (")
+        protocols = eth_protocols.get(row, []) if average else list(g["protocol"])
         rec = {"dataset": dataset, "row": row, "label": g["label"].dropna().iloc[-1] if g["label"].notna().any() else row,
                "seeds": int(len(g)), "worst_ADE": float(g["ADE"].max()),
-               "protocol": describe_protocols(protocols.get(row, [])) or ""}
+               "protocol": describe_protocols(protocols) or ""}
         for metric in SHOWN:
             rec[metric] = float(g[metric].mean())
             rec[f"{metric}_std"] = float(g[metric].std(ddof=1)) if len(g) > 1 else math.nan
@@ -73,11 +77,11 @@ def render_markdown(frame: pd.DataFrame, decimals: int = 3) -> str:
         for r in block.itertuples(index=False):
             cells = [fmt_mean_std(getattr(r, m), getattr(r, f"{m}_std"), decimals) for m in SHOWN]
             out.append(f"| {r.label} | " + " | ".join(cells) + f" | {fmt_number(r.worst_ADE, decimals)} | {r.seeds} |")
+        # Under its own block: one row can be validated one way on one dataset and another way on the next.
+        notes = [f"- {r.label}: {r.protocol}" for r in block.itertuples(index=False) if r.protocol]
+        out += ["", *notes] if notes else []
         out.append("")
     out.append("Mean ± sample std (ddof=1) over seeds; each step adds one fix to the step before it.")
-    chosen = frame.drop_duplicates("label")
-    protocols = [f"- {r.label}: {r.protocol}" for r in chosen.itertuples(index=False) if r.protocol]
-    out += ["", *protocols] if protocols else []
     return "\n".join(out) + "\n"
 
 
