@@ -32,6 +32,7 @@ from trajpred.atomic import write_text_atomic
 from trajpred.errors import ConfigError, TrajpredError, user_error
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
+from trajpred.models.arguments import require_int_in, require_positive_int
 from trajpred.text_table import aligned
 from trajpred.registry import PART_GROUPS
 from trajpred.run_settings import changed_settings
@@ -58,6 +59,13 @@ def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -
                               [False, False, *(True for _ in METRICS)]))
 
 
+def check_run_settings(cfg: DictConfig) -> None:
+    """The top-level settings every run reads before it builds anything (:class:`ConfigError` naming the bad one)."""
+    require_int_in(0, 2**32 - 1, group="", seed=cfg.seed)  # numpy's seed range, which seed_everything needs
+    if cfg.get("threads") is not None:
+        require_positive_int(group="", threads=cfg.threads)
+
+
 def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None], float | None]:
     """Build everything from ``cfg``, train (if the model learns), test.
 
@@ -65,9 +73,10 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     score; None for a model that does not train): the objective of a
     hyper-parameter search, which must never see the test split.
     """
-    L.seed_everything(cfg.seed, workers=True, verbose=False)  # the seed is in metrics.json; stderr stays for errors
-    if cfg.get("threads"):
+    check_run_settings(cfg)
+    if cfg.get("threads") is not None:
         torch.set_num_threads(int(cfg.threads))
+    L.seed_everything(cfg.seed, workers=True, verbose=False)  # the seed is in metrics.json; stderr stays for errors
     datamodule = instantiate(cfg.data)
     datamodule.prepare_data()
     datamodule.setup()
@@ -180,9 +189,10 @@ def main(cfg: DictConfig) -> dict:
         fit_and_test(cfg, run_dir)
         return {}
     try:
+        check_run_settings(cfg)  # before the record: a run that cannot start leaves nothing behind
         with hold_run_dir(run_dir):
             return _run(cfg, hc, run_dir)
-    except TrajpredError as err:  # only the lock raises this far; the run's own errors are recorded in _run
+    except TrajpredError as err:  # the settings and the lock raise this far; the run's own errors are recorded in _run
         print(f"error: {err}", file=sys.stderr)
         if hc.mode != RunMode.MULTIRUN:
             sys.exit(2)

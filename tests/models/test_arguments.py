@@ -1,10 +1,12 @@
 import pytest
 
 from trajpred.errors import ConfigError
-from trajpred.models.arguments import require_non_negative, require_positive, require_positive_int
+import numpy as np
+
+from trajpred.models.arguments import require_int_in, require_non_negative, require_positive, require_positive_int
 
 
-@pytest.mark.parametrize("bad", [0, -3, 1.5, True])
+@pytest.mark.parametrize("bad", [0, -3, 1.5, True, "abc", "3", None])
 def test_positive_int_rejects_with_the_name(bad):
     with pytest.raises(ConfigError, match=rf"model.hidden={bad}: expected a positive integer"):
         require_positive_int(pred_len=25, hidden=bad)
@@ -14,7 +16,9 @@ def test_positive_and_non_negative():
     require_positive_int(a=1, b=64)
     require_positive(dt=0.2, scale=1e-9)
     require_non_negative(weight=0.0)
-    for fn, bad in ((require_positive, 0.0), (require_positive, float("nan")), (require_non_negative, -1e-9)):
+    require_positive_int(a=np.int64(3), b=4.0)  # integral values of other numeric types
+    for fn, bad in ((require_positive, 0.0), (require_positive, float("nan")), (require_non_negative, -1e-9),
+                    (require_positive, "abc"), (require_non_negative, None), (require_positive, True)):
         with pytest.raises(ConfigError, match="model.x="):
             fn(ok=1.0, x=bad)
 
@@ -43,3 +47,12 @@ def test_the_proposed_model_names_its_bad_setting(override, named):
 def test_group_names_the_key():
     with pytest.raises(ConfigError, match=r"^encoder.heads=0: expected a positive integer"):
         require_positive_int(group="encoder", hidden=32, heads=0)
+
+
+def test_int_in_a_range_and_top_level_keys():
+    require_int_in(0, 10, group="data", a=0, b=10)
+    for bad in (-1, 11, 2.5, "x", False):
+        with pytest.raises(ConfigError, match=rf"^data.n={bad}: expected an integer from 0 to 10$"):
+            require_int_in(0, 10, group="data", n=bad)
+    with pytest.raises(ConfigError, match=r"^seed=-3: expected an integer from 0 to 4294967295$"):
+        require_int_in(0, 2**32 - 1, group="", seed=-3)

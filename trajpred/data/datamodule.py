@@ -18,6 +18,7 @@ from trajpred.data.dataset import ShardDataset
 from trajpred.data.protocol import Protocol
 from trajpred.data.shards import build_dataset, settings_key
 from trajpred.errors import ConfigError, DataError
+from trajpred.models.arguments import require_int_in, require_positive_int
 
 
 def _read_in_split(source: str, raw: Path, splits: Mapping[str, str], name: str):
@@ -107,8 +108,8 @@ class TrajectoryDataModule(L.LightningDataModule):
         **protocol,
     ) -> None:
         super().__init__()
-        if batch_size < 1:
-            raise ConfigError(f"data.batch_size={batch_size}: expected a positive integer")
+        require_positive_int(group="data", batch_size=batch_size)
+        require_int_in(0, 1024, group="data", num_workers=num_workers, preprocess_workers=preprocess_workers)
         for key in ("target_classes", "split_fractions", "scene_centre"):
             if protocol.get(key) is not None:
                 protocol[key] = tuple(protocol[key])

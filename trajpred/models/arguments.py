@@ -1,26 +1,51 @@
-"""Checks of model constructor arguments: a bad config value stops with its ``<group>.<name>``
-(``group``: the config group the argument is set in, ``model`` unless given)."""
+"""Checks of config values: a bad one stops with its ``<group>.<name>``
+(``group``: the config group the value is set in, ``model`` unless given; ``""`` for a top-level setting)."""
 from __future__ import annotations
 
+import numbers
+
 from trajpred.errors import ConfigError
+
+
+def _key(group: str, name: str) -> str:
+    return f"{group}.{name}" if group else name  # group "": a top-level setting (seed, threads)
+
+
+def _is_int(value) -> bool:
+    # A YAML/CLI value: 3 and 3.0 are integers; True, "3" and "abc" are not.
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer()
 
 
 def require_positive_int(*, group: str = "model", **values: int) -> None:
     """Raise :class:`ConfigError` naming the first argument that is not an integer >= 1."""
     for name, value in values.items():
-        if isinstance(value, bool) or int(value) != value or value < 1:
-            raise ConfigError(f"{group}.{name}={value}: expected a positive integer")
+        if not _is_int(value) or value < 1:
+            raise ConfigError(f"{_key(group, name)}={value}: expected a positive integer")
+
+
+def require_int_in(low: int, high: int, *, group: str = "model", **values: int) -> None:
+    """Raise :class:`ConfigError` naming the first argument that is not an integer in ``[low, high]``."""
+    for name, value in values.items():
+        if not _is_int(value) or not low <= value <= high:
+            raise ConfigError(f"{_key(group, name)}={value}: expected an integer from {low} to {high}")
+
+
+def _number(value) -> float:
+    # The comparisons below then fail for anything that is not a number (nan included).
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return float("nan")
+    return float(value)
 
 
 def require_positive(*, group: str = "model", **values: float) -> None:
     """Raise :class:`ConfigError` naming the first argument that is not a number > 0."""
     for name, value in values.items():
-        if not float(value) > 0:
-            raise ConfigError(f"{group}.{name}={value}: expected a positive number")
+        if not _number(value) > 0:
+            raise ConfigError(f"{_key(group, name)}={value}: expected a positive number")
 
 
 def require_non_negative(*, group: str = "model", **values: float) -> None:
     """Raise :class:`ConfigError` naming the first argument that is not a number >= 0."""
     for name, value in values.items():
-        if not float(value) >= 0:
-            raise ConfigError(f"{group}.{name}={value}: expected a number >= 0")
+        if not _number(value) >= 0:
+            raise ConfigError(f"{_key(group, name)}={value}: expected a number >= 0")
