@@ -40,6 +40,30 @@ def test_no_runs_for_this_table(table2_runs: Path, capsys: pytest.CaptureFixture
     assert sorted(table2_runs.iterdir()) == before
 
 
+def test_nothing_found_says_what_the_files_hold(table2_runs: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    # Runs of the table, but for other datasets: the message names the datasets there are.
+    assert main(["table2", str(table2_runs), "--datasets", "highd"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("(its table2 runs are for datasets sim_highway, sim_round)"), err
+    # No run names the table, one file unreadable: the message names it and why.
+    bad = tmp_path / "elsewhere" / "x"
+    bad.mkdir(parents=True)
+    (bad / "metrics.json").write_text("{bad")
+    assert main(["table1", str(tmp_path / "elsewhere")]) == 1
+    err = capsys.readouterr().err
+    assert "none name table 'table1'; 1 could not be read, e.g. " + str(bad) + ": corrupt metrics.json" in err
+
+
+@pytest.mark.parametrize("decimals", ["-1", "11", "two"])
+def test_decimals_out_of_range_is_refused_by_the_parser(table2_runs: Path, decimals: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        main(["table2", str(table2_runs), "--decimals", decimals])
+    assert stop.value.code == 2
+    assert f"argument --decimals: '{decimals}': expected an integer from 0 to 10" in capsys.readouterr().err
+
+
 def test_module_entry_point(tmp_path: Path) -> None:
     # The real `python -m` path: default root outputs/ relative to the cwd.
     proc = subprocess.run([sys.executable, "-m", "trajpred.report", "table2"], cwd=tmp_path,

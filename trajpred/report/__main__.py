@@ -18,6 +18,26 @@ from trajpred.report.layout import TABLES, TITLES, build_table
 from trajpred.report.render import render_terminal, write_table
 
 
+def _decimals(text: str) -> int:
+    if not text.strip().isdigit() or int(text) > 10:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer from 0 to 10")
+    return int(text)
+
+
+def _nothing_found(runs, table: str) -> str:
+    """Why a table has no block although metrics.json files exist: what the files do hold."""
+    unreadable = runs[runs["table"].isna() & runs["error"].notna()]
+    of_table = runs[runs["table"] == table]
+    if of_table.empty:
+        why = f"metrics.json files exist, but none name table {table!r}"
+        if unreadable.empty:
+            return why
+        first = unreadable.iloc[0]
+        return why + f"; {len(unreadable)} could not be read, e.g. {first['run_dir']}: {first['error']}"
+    found = sorted(str(d) for d in of_table["dataset"].dropna().unique())
+    return f"its {table} runs are for datasets {', '.join(found) or '(none named)'}"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m trajpred.report",
@@ -36,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
                              "from the real dataset)")
     parser.add_argument("--datasets", default=None,
                         help="comma-separated dataset keys to include, e.g. highd,round")
-    parser.add_argument("--decimals", type=int, default=2,
+    parser.add_argument("--decimals", type=_decimals, default=2,
                         help="digits after the point (default 2, as in the paper)")
     parser.add_argument("--figure", action="store_true",
                         help="table1/table2: also draw grouped bars per metric (<table>.png, <table>.pdf)")
@@ -76,12 +96,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         sys.stdout.write(ethucy.render_markdown(rows, args.decimals))
         print("wrote " + ", ".join(map(str, ethucy.write(rows, out_dir, args.decimals))))
         return 0
-    table = build_table(collect_runs(roots), args.table, datasets=datasets,
-                        paper=args.paper, decimals=args.decimals)
+    runs = collect_runs(roots)
+    table = build_table(runs, args.table, datasets=datasets, paper=args.paper, decimals=args.decimals)
     if not table.blocks:
         only = f" for datasets {','.join(datasets)}" if datasets else ""
-        print(f"no {args.table} runs found{only} below {where} "
-              f"(metrics.json files exist, but none name table {args.table!r})", file=sys.stderr)
+        print(f"no {args.table} runs found{only} below {where} ({_nothing_found(runs, args.table)})",
+              file=sys.stderr)
         return 1
 
     sys.stdout.write(render_terminal(table))
