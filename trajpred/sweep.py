@@ -145,21 +145,32 @@ def main(argv: list[str] | None = None) -> int:
     scenes = [s for s in (args.scenes or ",".join(SCENES)).split(",") if s]
     if args.table == "ethucy":
         datasets = ["eth_ucy"]
-    # Checked here, before any job starts: a bad name would otherwise fail every job of the multirun.
+    # Checked here, before any job starts: a bad name would otherwise fail every job of the multirun
+    # (and an empty --datasets would run Hydra's default dataset).
     known = sorted(p.stem for p in (REPO_ROOT / "conf" / "data").glob("*.yaml"))
-    for option, values, valid in (("--datasets", datasets, known), ("--scenes", scenes, list(SCENES))):
+    presets = sorted(p.stem for p in (REPO_ROOT / "conf" / "preset").glob("*.yaml"))
+    for option, values, valid in (("--datasets", datasets, known), ("--scenes", scenes, list(SCENES)),
+                                  ("--preset", [args.preset], presets)):
+        if not values:
+            parser.error(f"{option}: none given; valid: {', '.join(valid)}")
         unknown = sorted(set(values) - set(valid))
         if unknown:
             parser.error(f"{option}: unknown {', '.join(unknown)}; valid: {', '.join(valid)}")
+    if args.jobs < 1:
+        parser.error(f"--jobs {args.jobs}: expected a positive integer")
     if not all(s.strip().isdigit() for s in args.seeds.split(",") if s) or not args.seeds.strip(", "):
         parser.error(f"--seeds {args.seeds!r}: expected non-negative integers separated by commas, e.g. 0,1,2")
     # Record keys: an eth_ucy run is recorded under its scene's dataset name.
     keys = [k for d in datasets for k in ([ethucy.dataset_key(s) for s in scenes] if d == "eth_ucy" else [d])]
     seeds = [int(s) for s in args.seeds.split(",") if s]
     out = (args.out or Path("outputs") / args.table).resolve()
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {out}: exists and is not a directory")
     rows = experiments(args.table)
     if args.rows:
         wanted = [r for r in args.rows.split(",") if r]
+        if not wanted:
+            parser.error(f"--rows {args.rows!r}: no row given; valid: {', '.join(rows)}")
         unknown = sorted(set(wanted) - set(rows))
         if unknown:
             parser.error(f"--rows: unknown row(s) {', '.join(unknown)}; valid: {', '.join(rows)}")

@@ -144,6 +144,11 @@ def test_whole_table2_sweep_end_to_end(raw, tmp_path):
     (["study", "--seeds", "0,a"], "--seeds '0,a': expected non-negative integers"),
     (["study", "--seeds", "-1"], "--seeds '-1': expected non-negative integers"),
     (["study", "--rows", "s99"], "--rows: unknown row(s) s99"),
+    (["table1", "--rows", ","], "--rows ',': no row given; valid: ca, cv, seq2seq"),
+    (["table1", "--datasets", ","], "--datasets: none given"),  # else Hydra's default dataset would run
+    (["ethucy", "--scenes", ","], "--scenes: none given"),
+    (["table2", "--preset", "fast"], "--preset: unknown fast; valid: paper, quick, sweep, tiny"),
+    (["table2", "--jobs", "0"], "--jobs 0: expected a positive integer"),
 ])
 def test_bad_sweep_arguments_stop_before_any_job(argv, named, tmp_path, capsys):
     from trajpred.sweep import main
@@ -153,6 +158,18 @@ def test_bad_sweep_arguments_stop_before_any_job(argv, named, tmp_path, capsys):
     assert stop.value.code == 2
     assert named in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing was started or written
+
+
+def test_an_out_that_is_a_file_stops_before_any_job(tmp_path, capsys):
+    from trajpred.sweep import main
+
+    out = tmp_path / "out"
+    out.write_text("keep me")
+    with pytest.raises(SystemExit) as stop:
+        main(["table2", "--out", str(out)])
+    assert stop.value.code == 2
+    assert f"--out {out}: exists and is not a directory" in capsys.readouterr().err
+    assert out.read_text() == "keep me"
 
 
 def test_the_sweep_exits_1_naming_each_asked_run_without_an_ok_record(tmp_path, capsys):
