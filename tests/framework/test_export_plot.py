@@ -362,6 +362,28 @@ def test_horizon_rows_pool_seeds_by_their_registry_label(tmp_path, capsys):
         row_curves(curves)
 
 
+def test_horizon_eth_ucy_average_is_the_scene_mean_per_seed_with_every_scene(tmp_path):
+    from trajpred.runs.horizon import eth_ucy_averages
+    from trajpred.runs.record import RunRecord
+
+    curves = {}
+    for label, seed, scene, values in (("H8", 0, "eth", [1.0, 3.0]), ("H8", 0, "hotel", [3.0, 5.0]),
+                                       ("H8", 1, "eth", [2.0, 2.0]), ("H8", 1, "hotel", [4.0, 8.0]),
+                                       ("H8", 2, "eth", [9.0, 9.0]),  # seed 2 lacks HOTEL: left out
+                                       ("CV", 0, "eth", [5.0, 5.0]),  # no HOTEL at all: no average
+                                       ("H8", 0, None, [7.0, 7.0])):  # not an ETH/UCY run
+        run = tmp_path / f"{label}{seed}{scene}"
+        run.mkdir()
+        dataset = f"eth_ucy_{scene}" if scene else "sim_round"
+        RunRecord(status="ok", table="table1", row=label.lower(), label=label, seed=seed,
+                  metrics={dataset: {"ADE": 1.0}}).write(run)
+        curves[str(run)] = torch.tensor(values, dtype=torch.float64)
+    averages = eth_ucy_averages(curves)
+    assert list(averages) == [("eth_ucy (2-scene average)", "H8")]
+    assert averages[("eth_ucy (2-scene average)", "H8")].tolist() == [[2.0, 4.0], [3.0, 5.0]]
+    assert eth_ucy_averages({k: v for k, v in curves.items() if "sim" in k or k.endswith("None")}) == {}
+
+
 def test_speed_breakdown_by_hand():
     from trajpred.runs.speed import speed_breakdown
 

@@ -8,7 +8,8 @@ from its best checkpoint (:func:`~trajpred.runs.load.load_run`). ADE averages
 each agent's steps first, so the mean of these curves weighs agents with long
 futures more; the curve is for comparing runs on the same data, step by step.
 Prints one line per run, the error every ``K`` steps and at the last one, then
-one line per (dataset, registry row) with the mean ± std over its seeds;
+one line per (dataset, registry row) with the mean ± std over its seeds (and, for
+ETH/UCY scenes, the scenes' average per seed, as the ETH/UCY table averages);
 ``--figure STEM`` draws those rows (:func:`~trajpred.figures.horizon.draw_horizon`)
 as ``STEM.png`` and ``STEM.pdf``.
 """
@@ -75,6 +76,32 @@ def row_curves(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
     return out
 
 
+def eth_ucy_averages(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
+    """Per registry label, the mean curve over the ETH/UCY scenes of each seed that has every scene: -> [seeds, T].
+
+    The ETH/UCY table's rule (:func:`trajpred.report.study.eth_ucy_average_name`):
+    one scene set, every scene any of the runs has, so the averages compare like with like;
+    a seed that misses a scene is left out. Empty when no run is on an ETH/UCY scene.
+    """
+    from trajpred.report.study import eth_ucy_average_name
+
+    by_label: dict[str, dict[int, dict[str, Tensor]]] = {}
+    for run_dir, curve in curves.items():
+        record = RunRecord.read(run_dir)
+        dataset = next(iter(record.metrics), "")
+        if dataset.startswith("eth_ucy_") and record.seed is not None:
+            label = record.label or record.row or str(run_dir)
+            by_label.setdefault(label, {}).setdefault(int(record.seed), {})[dataset] = curve
+    scenes = {d for seeds in by_label.values() for found in seeds.values() for d in found}
+    out = {}
+    for label, seeds in by_label.items():
+        full = [torch.stack([found[d] for d in sorted(scenes)]).mean(0)
+                for _, found in sorted(seeds.items()) if set(found) == scenes]
+        if full and len({len(c) for c in full}) == 1:
+            out[(eth_ucy_average_name(len(scenes)), label)] = torch.stack(full)
+    return out
+
+
 def _mean_std(seeds: Tensor, k: int) -> str:
     values = seeds[:, k]
     return fmt_mean_std(float(values.mean()), float(values.std(correction=1)) if len(values) > 1 else None, 3)
@@ -99,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = [{"run": str(run), **{f"k{k + 1}": float(c[k]) for k in steps if k < len(c)}} for run, c in curves.items()]
         print(render(rows, columns))
         try:
-            pooled = row_curves(curves)
+            pooled = {**row_curves(curves), **eth_ucy_averages(curves)}
         except TrajpredError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
