@@ -67,11 +67,14 @@ ethucy: install
 		--out $(OUT)/ethucy $(PAPER_FLAG) $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
 
 # The model study (conf/experiment/study_*.yaml): each fix, >= 3 seeds, on the simulated data and ETH/UCY.
+# Both sweeps run whatever the first's status (a run that did not finish makes a sweep exit 1); then the worse.
 study: install
+	status=0; \
 	$(PYTHON) -m trajpred.sweep study --datasets $(STUDY_DATASETS) --seeds $(STUDY_SEEDS) --preset $(STUDY_PRESET) \
-		--jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
+		--jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES) || status=1; \
 	$(PYTHON) -m trajpred.sweep study --datasets eth_ucy --scenes $(STUDY_SCENES) --seeds $(STUDY_SEEDS) \
-		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES)
+		--preset $(STUDY_PRESET) --jobs $(JOBS) --out $(OUT)/study $(LAUNCHER_FLAG) threads=1 $(OVERRIDES) || status=1; \
+	exit $$status
 
 # The README's figures (docs/figures): CV, Seq2Seq and the proposed model on the default data, FIG_SEEDS seeds.
 FIG_SEEDS ?= 0,1,2

@@ -14,6 +14,8 @@ from omegaconf import DictConfig, OmegaConf
 from trajpred.registry import PART_GROUPS
 from trajpred.runs.record import CONFIG_FILE
 
+#: The largest ``seed`` a run takes: numpy's seed range, which Lightning's ``seed_everything`` needs.
+MAX_SEED = 2**32 - 1
 #: Settings that say where or how visibly a run works, not what it computes: a finished run with
 #: other values of these is still the same run. The dense attention switches choose between two
 #: evaluations of the same function (tested equal to the edge list), as the CPU kernels do.

@@ -26,8 +26,8 @@ from trajpred.report.collect import status_of_runs
 from trajpred.registry import rows as registry_rows
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.layout import TABLES
-from trajpred.run_settings import changed_settings
-from trajpred.runs.record import RUN_LOCK, hold_run_dir
+from trajpred.run_settings import MAX_SEED, changed_settings
+from trajpred.runs.record import METRICS_FILE, RUN_LOCK, RunRecord, hold_run_dir
 from trajpred.runs.supersede import set_aside
 
 #: Held in ``--out`` while a sweep runs there (see :func:`trajpred.ownership.exclusive`).
@@ -142,15 +142,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_intermixed_args(argv)
 
     datasets = [d for d in args.datasets.split(",") if d]
-    scenes = [s for s in (args.scenes or ",".join(SCENES)).split(",") if s]
+    scenes = [s for s in (",".join(SCENES) if args.scenes is None else args.scenes).split(",") if s]
     if args.table == "ethucy":
         datasets = ["eth_ucy"]
     # Checked here, before any job starts: a bad name would otherwise fail every job of the multirun
     # (and an empty --datasets would run Hydra's default dataset).
     known = sorted(p.stem for p in (REPO_ROOT / "conf" / "data").glob("*.yaml"))
     presets = sorted(p.stem for p in (REPO_ROOT / "conf" / "preset").glob("*.yaml"))
-    for option, values, valid in (("--datasets", datasets, known), ("--scenes", scenes, list(SCENES)),
-                                  ("--preset", [args.preset], presets)):
+    checked = [("--datasets", datasets, known), ("--preset", [args.preset], presets)]
+    if "eth_ucy" in datasets:  # the scenes are an axis of this sweep only then
+        checked.append(("--scenes", scenes, list(SCENES)))
+    for option, values, valid in checked:
         if not values:
             parser.error(f"{option}: none given; valid: {', '.join(valid)}")
         unknown = sorted(set(values) - set(valid))
@@ -158,8 +160,10 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{option}: unknown {', '.join(unknown)}; valid: {', '.join(valid)}")
     if args.jobs < 1:
         parser.error(f"--jobs {args.jobs}: expected a positive integer")
-    if not all(s.strip().isdigit() for s in args.seeds.split(",") if s) or not args.seeds.strip(", "):
-        parser.error(f"--seeds {args.seeds!r}: expected non-negative integers separated by commas, e.g. 0,1,2")
+    if (not all(s.strip().isdigit() and int(s) <= MAX_SEED for s in args.seeds.split(",") if s)
+            or not args.seeds.strip(", ")):
+        parser.error(f"--seeds {args.seeds!r}: expected integers from 0 to {MAX_SEED} separated by commas, "
+                     "e.g. 0,1,2")
     # Record keys: an eth_ucy run is recorded under its scene's dataset name.
     keys = [k for d in datasets for k in ([ethucy.dataset_key(s) for s in scenes] if d == "eth_ucy" else [d])]
     seeds = [int(s) for s in args.seeds.split(",") if s]
@@ -167,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     if out.exists() and not out.is_dir():
         parser.error(f"--out {out}: exists and is not a directory")
     rows = experiments(args.table)
-    if args.rows:
+    if args.rows is not None:
         wanted = [r for r in args.rows.split(",") if r]
         if not wanted:
             parser.error(f"--rows {args.rows!r}: no row given; valid: {', '.join(rows)}")
@@ -205,24 +209,35 @@ def main(argv: list[str] | None = None) -> int:
     if args.table in TABLES:
         report_argv += ["--datasets", ",".join(datasets)]
     report_main(report_argv)
-    return unfinished_exit(out, record_table, wanted_runs)
+    return unfinished_exit(out, wanted_runs)
 
 
-def unfinished_exit(out: Path, table: str, wanted: list[tuple[str, str, int]]) -> int:
+def unfinished_exit(out: Path, wanted: list[tuple[str, str, int]]) -> int:
     """1, naming them, where any asked-for run has no ``ok`` record after the sweep; else 0.
 
     A failed job leaves its record and lets the multirun go on, so the multirun
     itself exits 0: without this a script (``make table2``) could not tell.
+    Each run is read from its own directory (``<out>/<dataset>/<row>/seed<k>``,
+    the sweep's layout), since a failed run's record has no per-scene dataset.
     """
-    done = status_of_runs([out]) if out.exists() else {}
-    missing = [(d, r, s, done.get((table, r, d, s), "missing")) for d, r, s in wanted
-               if done.get((table, r, d, s)) != "ok"]
-    if not missing:
+    missing, failed = [], []
+    for dataset, row, seed in wanted:
+        run_dir = out / dataset / row / f"seed{seed}"
+        if not (run_dir / METRICS_FILE).is_file():
+            missing.append(run_dir)
+            continue
+        record = RunRecord.read(run_dir)
+        if not record.ok:
+            failed.append((run_dir, record.status, record.error))
+    if not missing and not failed:
         return 0
-    print(f"error: {len(missing)} of {len(wanted)} runs did not finish (their records hold the error; "
-          "run the same command again to retry only these):", file=sys.stderr)
-    for dataset, row, seed, status in missing:
-        print(f"  {status}: {out / dataset / row / f'seed{seed}'}", file=sys.stderr)
+    print(f"error: {len(missing) + len(failed)} of {len(wanted)} runs did not finish "
+          "(run the same command again to retry only these):", file=sys.stderr)
+    for run_dir, status, error in failed:
+        print(f"  {status}: {run_dir}" + (f": {error}" if error else ""), file=sys.stderr)
+    for run_dir in missing:
+        print(f"  no record: {run_dir} (the job never started, or refused its settings: see its error above)",
+              file=sys.stderr)
     return 1
 
 

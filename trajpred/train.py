@@ -35,7 +35,7 @@ from trajpred.metric_names import METRICS
 from trajpred.models.arguments import require_int_in, require_positive_int
 from trajpred.text_table import aligned
 from trajpred.registry import PART_GROUPS
-from trajpred.run_settings import changed_settings
+from trajpred.run_settings import MAX_SEED, changed_settings
 from trajpred.runs.supersede import set_aside
 from trajpred.runs.load import differing_weights, load_checkpoint_state
 from trajpred.runs.record import CONFIG_FILE, RUN_LOCK, RunRecord, hold_run_dir
@@ -61,7 +61,7 @@ def format_metrics(dataset: str, label: str, results: dict[str, float | None]) -
 
 def check_run_settings(cfg: DictConfig) -> None:
     """The top-level settings every run reads before it builds anything (:class:`ConfigError` naming the bad one)."""
-    require_int_in(0, 2**32 - 1, group="", seed=cfg.seed)  # numpy's seed range, which seed_everything needs
+    require_int_in(0, MAX_SEED, group="", seed=cfg.seed)
     if cfg.get("threads") is not None:
         require_positive_int(group="", threads=cfg.threads)
 

@@ -381,7 +381,15 @@ def test_horizon_eth_ucy_average_is_the_scene_mean_per_seed_with_every_scene(tmp
     averages = eth_ucy_averages(curves)
     assert list(averages) == [("eth_ucy (2-scene average)", "H8")]
     assert averages[("eth_ucy (2-scene average)", "H8")].tolist() == [[2.0, 4.0], [3.0, 5.0]]
-    assert eth_ucy_averages({k: v for k, v in curves.items() if "sim" in k or k.endswith("None")}) == {}
+    assert eth_ucy_averages({str(tmp_path / "H80None"): curves[str(tmp_path / "H80None")]}) == {}
+    twice = tmp_path / "again"
+    twice.mkdir()
+    RunRecord(status="ok", table="table1", row="h8", label="H8", seed=0, metrics={"eth_ucy_eth": {"ADE": 1.0}}).write(twice)
+    with pytest.raises(TrajpredError, match="H8 on eth_ucy_eth: two runs of seed 0 given"):
+        eth_ucy_averages({**curves, str(twice): torch.zeros(2, dtype=torch.float64)})
+    curves[str(tmp_path / "H81hotel")] = torch.zeros(3, dtype=torch.float64)
+    with pytest.raises(TrajpredError, match="H8 on ETH/UCY: its scenes' runs predict different horizons"):
+        eth_ucy_averages(curves)
 
 
 def test_speed_breakdown_by_hand():

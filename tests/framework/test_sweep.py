@@ -141,12 +141,15 @@ def test_whole_table2_sweep_end_to_end(raw, tmp_path):
 @pytest.mark.parametrize("argv, named", [
     (["study", "--datasets", "sim_highway,bogus"], "--datasets: unknown bogus; valid: eth_ucy, highd"),
     (["ethucy", "--scenes", "eth,mars"], "--scenes: unknown mars; valid: eth, hotel, univ, zara1, zara2"),
-    (["study", "--seeds", "0,a"], "--seeds '0,a': expected non-negative integers"),
-    (["study", "--seeds", "-1"], "--seeds '-1': expected non-negative integers"),
+    (["study", "--seeds", "0,a"], "--seeds '0,a': expected integers from 0 to"),
+    (["study", "--seeds", "-1"], "--seeds '-1': expected integers from 0 to 4294967295"),
+    (["study", "--seeds", "4294967296"], "--seeds '4294967296': expected integers from 0 to 4294967295"),
     (["study", "--rows", "s99"], "--rows: unknown row(s) s99"),
     (["table1", "--rows", ","], "--rows ',': no row given; valid: ca, cv, seq2seq"),
+    (["table1", "--rows", ""], "--rows '': no row given"),  # else every row would run
     (["table1", "--datasets", ","], "--datasets: none given"),  # else Hydra's default dataset would run
     (["ethucy", "--scenes", ","], "--scenes: none given"),
+    (["ethucy", "--scenes", ""], "--scenes: none given"),  # else all five would run
     (["table2", "--preset", "fast"], "--preset: unknown fast; valid: paper, quick, sweep, tiny"),
     (["table2", "--jobs", "0"], "--jobs 0: expected a positive integer"),
 ])
@@ -174,26 +177,29 @@ def test_an_out_that_is_a_file_stops_before_any_job(tmp_path, capsys):
 
 def test_the_sweep_exits_1_naming_each_asked_run_without_an_ok_record(tmp_path, capsys):
     # A failed job lets the multirun go on and exit 0; the sweep's own status must still tell a script.
+    # The ETH/UCY layout too: a failed scene run's record names only data=eth_ucy, not its scene.
     from trajpred.sweep import unfinished_exit
 
-    def record(row: str, seed: int, status: str) -> None:
-        d = tmp_path / "round" / row / f"seed{seed}"
+    def record(dataset: str, row: str, seed: int, status: str, data: str) -> None:
+        d = tmp_path / dataset / row / f"seed{seed}"
         d.mkdir(parents=True)
         (d / "metrics.json").write_text(json.dumps({
-            "status": status, "error": None if status == "ok" else "boom", "table": "table2", "row": row,
-            "label": row, "model": "proposed", "seed": seed, "scored": "all", "choices": {"data": "round"},
-            "metrics": {"round": {"ADE": 1.0}} if status == "ok" else {}}))
+            "status": status, "error": None if status == "ok" else f"boom {row}", "table": "table1", "row": row,
+            "label": row, "model": row, "seed": seed, "scored": "all", "choices": {"data": data},
+            "metrics": {dataset: {"ADE": 1.0}} if status == "ok" else {}}))
 
-    record("H1", 0, "ok")
-    record("H1", 1, "failed")
-    record("H2", 0, "running")
-    wanted = [("round", "H1", 0), ("round", "H1", 1), ("round", "H2", 0), ("round", "H3", 0)]
-    assert unfinished_exit(tmp_path, "table2", wanted) == 1
+    record("eth_ucy_eth", "cv", 0, "ok", "eth_ucy")
+    record("eth_ucy_eth", "cv", 1, "failed", "eth_ucy")
+    record("eth_ucy_hotel", "seq2seq", 0, "failed", "eth_ucy")
+    wanted = [("eth_ucy_eth", "cv", 0), ("eth_ucy_eth", "cv", 1), ("eth_ucy_hotel", "seq2seq", 0),
+              ("eth_ucy_univ", "cv", 0)]
+    assert unfinished_exit(tmp_path, wanted) == 1
     err = capsys.readouterr().err
     assert "3 of 4 runs did not finish" in err
-    for status, run in (("failed", "H1/seed1"), ("running", "H2/seed0"), ("missing", "H3/seed0")):
-        assert f"  {status}: {tmp_path / 'round' / run}\n" in err
-    assert "H1/seed0" not in err
-    assert unfinished_exit(tmp_path, "table2", wanted[:1]) == 0
-    assert unfinished_exit(tmp_path, "table1", []) == 0
-    assert unfinished_exit(tmp_path / "absent", "table2", wanted[:1]) == 1
+    assert f"  failed: {tmp_path / 'eth_ucy_eth' / 'cv' / 'seed1'}: boom cv\n" in err
+    assert f"  failed: {tmp_path / 'eth_ucy_hotel' / 'seq2seq' / 'seed0'}: boom seq2seq\n" in err
+    assert f"  no record: {tmp_path / 'eth_ucy_univ' / 'cv' / 'seed0'} (the job never started" in err
+    assert str(tmp_path / "eth_ucy_eth" / "cv" / "seed0") not in err  # the ok run is not named
+    assert unfinished_exit(tmp_path, wanted[:1]) == 0
+    assert unfinished_exit(tmp_path, []) == 0
+    assert unfinished_exit(tmp_path / "absent", wanted[:1]) == 1

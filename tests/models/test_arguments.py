@@ -16,7 +16,9 @@ def test_positive_and_non_negative():
     require_positive_int(a=1, b=64)
     require_positive(dt=0.2, scale=1e-9)
     require_non_negative(weight=0.0)
-    require_positive_int(a=np.int64(3), b=4.0)  # integral values of other numeric types
+    require_positive_int(a=np.int64(3))  # an integer of another numeric type
+    with pytest.raises(ConfigError, match=r"^model.b=4.0: expected a positive integer$"):
+        require_positive_int(b=4.0)  # a whole float is not a size: torch would refuse it later, unnamed
     for fn, bad in ((require_positive, 0.0), (require_positive, float("nan")), (require_non_negative, -1e-9),
                     (require_positive, "abc"), (require_non_negative, None), (require_positive, True)):
         with pytest.raises(ConfigError, match="model.x="):

@@ -52,7 +52,7 @@ def test_nothing_found_says_what_the_files_hold(table2_runs: Path, tmp_path: Pat
     (bad / "metrics.json").write_text("{bad")
     assert main(["table1", str(tmp_path / "elsewhere")]) == 1
     err = capsys.readouterr().err
-    assert "none name table 'table1'; 1 could not be read, e.g. " + str(bad) + ": corrupt metrics.json" in err
+    assert "none name table 'table1'; 1 name no table, e.g. " + str(bad) + ": corrupt metrics.json" in err
 
 
 @pytest.mark.parametrize("decimals", ["-1", "11", "two"])

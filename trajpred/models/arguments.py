@@ -12,8 +12,9 @@ def _key(group: str, name: str) -> str:
 
 
 def _is_int(value) -> bool:
-    # A YAML/CLI value: 3 and 3.0 are integers; True, "3" and "abc" are not.
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer()
+    # A YAML/CLI value: 3 (and a numpy integer) is one; 3.0, True, "3" and "abc" are not (torch's
+    # DataLoader and layer sizes refuse a float further on, with no setting named).
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def require_positive_int(*, group: str = "model", **values: int) -> None:

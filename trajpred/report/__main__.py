@@ -26,14 +26,16 @@ def _decimals(text: str) -> int:
 
 def _nothing_found(runs, table: str) -> str:
     """Why a table has no block although metrics.json files exist: what the files do hold."""
-    unreadable = runs[runs["table"].isna() & runs["error"].notna()]
+    # A record without a table: a plain run.py run (no experiment), or a file that could not be read.
+    untabled = runs[runs["table"].isna()]
     of_table = runs[runs["table"] == table]
     if of_table.empty:
         why = f"metrics.json files exist, but none name table {table!r}"
-        if unreadable.empty:
+        if untabled.empty:
             return why
-        first = unreadable.iloc[0]
-        return why + f"; {len(unreadable)} could not be read, e.g. {first['run_dir']}: {first['error']}"
+        first = untabled.iloc[0]
+        error = f": {first['error']}" if isinstance(first["error"], str) else ""
+        return why + f"; {len(untabled)} name no table, e.g. {first['run_dir']}{error}"
     found = sorted(str(d) for d in of_table["dataset"].dropna().unique())
     return f"its {table} runs are for datasets {', '.join(found) or '(none named)'}"
 

@@ -9,7 +9,7 @@ each agent's steps first, so the mean of these curves weighs agents with long
 futures more; the curve is for comparing runs on the same data, step by step.
 Prints one line per run, the error every ``K`` steps and at the last one, then
 one line per (dataset, registry row) with the mean ± std over its seeds (and, for
-ETH/UCY scenes, the scenes' average per seed, as the ETH/UCY table averages);
+ETH/UCY scenes, the scenes' average per seed, as the model study averages);
 ``--figure STEM`` draws those rows (:func:`~trajpred.figures.horizon.draw_horizon`)
 as ``STEM.png`` and ``STEM.pdf``.
 """
@@ -79,9 +79,9 @@ def row_curves(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
 def eth_ucy_averages(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]:
     """Per registry label, the mean curve over the ETH/UCY scenes of each seed that has every scene: -> [seeds, T].
 
-    The ETH/UCY table's rule (:func:`trajpred.report.study.eth_ucy_average_name`):
-    one scene set, every scene any of the runs has, so the averages compare like with like;
-    a seed that misses a scene is left out. Empty when no run is on an ETH/UCY scene.
+    The model study's rule (:func:`trajpred.report.study._with_eth_ucy_average`): one scene set,
+    every scene any of the runs has, so the averages compare like with like; a seed that misses
+    a scene is left out. Empty when no run is on an ETH/UCY scene.
     """
     from trajpred.report.study import eth_ucy_average_name
 
@@ -91,14 +91,21 @@ def eth_ucy_averages(curves: dict[str, Tensor]) -> dict[tuple[str, str], Tensor]
         dataset = next(iter(record.metrics), "")
         if dataset.startswith("eth_ucy_") and record.seed is not None:
             label = record.label or record.row or str(run_dir)
-            by_label.setdefault(label, {}).setdefault(int(record.seed), {})[dataset] = curve
-    scenes = {d for seeds in by_label.values() for found in seeds.values() for d in found}
+            found = by_label.setdefault(label, {}).setdefault(int(record.seed), {})
+            if dataset in found:
+                raise TrajpredError(f"{label} on {dataset}: two runs of seed {record.seed} given; give one of them")
+            found[dataset] = curve
+    scenes = sorted({d for seeds in by_label.values() for found in seeds.values() for d in found})
     out = {}
     for label, seeds in by_label.items():
-        full = [torch.stack([found[d] for d in sorted(scenes)]).mean(0)
-                for _, found in sorted(seeds.items()) if set(found) == scenes]
-        if full and len({len(c) for c in full}) == 1:
-            out[(eth_ucy_average_name(len(scenes)), label)] = torch.stack(full)
+        full = [found for _, found in sorted(seeds.items()) if set(found) == set(scenes)]
+        if not full:
+            continue
+        lengths = {len(found[d]) for found in full for d in scenes}
+        if len(lengths) > 1:
+            raise TrajpredError(f"{label} on ETH/UCY: its scenes' runs predict different horizons ({sorted(lengths)} steps)")
+        out[(eth_ucy_average_name(len(scenes)), label)] = torch.stack(
+            [torch.stack([found[d] for d in scenes]).mean(0) for found in full])
     return out
 
 
