@@ -73,8 +73,7 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     score; None for a model that does not train): the objective of a
     hyper-parameter search, which must never see the test split.
     """
-    check_run_settings(cfg)
-    if cfg.get("threads") is not None:
+    if cfg.get("threads") is not None:  # checked by main (check_run_settings) before anything runs
         torch.set_num_threads(int(cfg.threads))
     L.seed_everything(cfg.seed, workers=True, verbose=False)  # the seed is in metrics.json; stderr stays for errors
     datamodule = instantiate(cfg.data)
@@ -185,7 +184,8 @@ def main(cfg: DictConfig) -> dict:
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
     if is_ddp_worker():
-        # Lightning re-ran this command for DDP rank > 0: it trains and tests its shard; rank 0 owns the run's files.
+        # Lightning re-ran this command for DDP rank > 0: it trains and tests its shard; rank 0 owns the run's files
+        # (and checked the same settings before it started the workers).
         fit_and_test(cfg, run_dir)
         return {}
     try:

@@ -55,11 +55,11 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     # An ETH/UCY average's runs are its row's runs on every scene; any other line's are its own.
     eth = ok[ok["dataset"].str.startswith("eth_ucy_")]
     eth_protocols = eth.groupby("row")["protocol"].agg(list).to_dict()
+    average = eth_ucy_average_name(eth["dataset"].nunique())
     ok = _with_eth_ucy_average(ok)
     records = []
     for (dataset, row), g in ok.groupby(["dataset", "row"], sort=True):
-        average = dataset.startswith("eth_ucy (")
-        protocols = eth_protocols.get(row, []) if average else list(g["protocol"])
+        protocols = eth_protocols.get(row, []) if dataset == average else list(g["protocol"])
         rec = {"dataset": dataset, "row": row, "label": g["label"].dropna().iloc[-1] if g["label"].notna().any() else row,
                "seeds": int(len(g)), "worst_ADE": float(g["ADE"].max()),
                "protocol": describe_protocols(protocols) or ""}
