@@ -10,3 +10,4 @@ zero_head: false
 dense_attention: true
 neighbours: false
 read_heading: true
+history_skip: 0  # > 0: a zero-initialised linear path from the last K steps' scaled kinematics to the output, beside the sequence model (model study s32); 0: the paper

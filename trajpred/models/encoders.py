@@ -13,11 +13,12 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
-from trajpred.models.arguments import require_positive_int
+from trajpred.models.arguments import require_int_in, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks
-from trajpred.models.graph_encoder import GraphEncoder
+from trajpred.models.graph_encoder import GraphEncoder, relative_history
 from trajpred.models.mamba import MambaStack
 
 
@@ -40,8 +41,11 @@ class _GraphSequenceEncoder(nn.Module, ABC):
         dense_attention: bool,
         neighbours: bool,
         read_heading: bool,
+        history_skip: int,
     ) -> None:
         super().__init__()
+        # Up to 1000 steps: a window longer than any observed history only adds zero inputs.
+        require_int_in(0, 1000, group="encoder", history_skip=history_skip)
         self.graph = GraphEncoder(
             in_features=in_features,
             static_features=static_features,
@@ -63,6 +67,15 @@ class _GraphSequenceEncoder(nn.Module, ABC):
             nn.init.zeros_(self.head.weight)
             nn.init.zeros_(self.head.bias)
         self.out_features = out_features
+        self.history_skip = int(history_skip)
+        # The kinematic node features: those before the heading (x, y, vx, vy, ax, ay), all where there is none.
+        heading = self.graph.scaler.heading_index
+        self.n_kinematic = in_features if heading is None else heading
+        self.skip_weight = None
+        if self.history_skip:
+            # Zeros, not a random init: the encoder starts as without the skip, and the modules built after it
+            # draw the same initial weights (the skip's effect is measured against the same start).
+            self.skip_weight = nn.Parameter(torch.zeros(out_features, self.history_skip * (self.n_kinematic + 1)))
 
     @abstractmethod
     def sequence(self, h: Tensor, mask: Tensor) -> Tensor:
@@ -85,7 +98,28 @@ class _GraphSequenceEncoder(nn.Module, ABC):
         )
         out = self.sequence(h, obs_mask)
         # The last observed step is present for every agent (sample contract).
-        return self.head(out[:, -1])
+        head = self.head(out[:, -1])
+        if self.skip_weight is None:
+            return head
+        return head + F.linear(self.recent_motion(x, obs_mask), self.skip_weight)
+
+    def recent_motion(self, x: Tensor, obs_mask: Tensor) -> Tensor:
+        """The skip's input: the last ``history_skip`` steps' scaled kinematic features and presence.
+
+        Positions are relative to the agent's last observed one (translation invariant whatever
+        ``relative``), each feature divided by the graph encoder's scale; a masked step, and a step
+        before the observed window where ``history_skip`` exceeds it, is all zeros, presence included.
+
+        Shapes:
+            x: [A, T, in_features]; obs_mask: [A, T]. returns: [A, history_skip * (n_kinematic + 1)].
+        """
+        k, n = self.history_skip, self.n_kinematic
+        present = obs_mask.to(x.dtype).unsqueeze(-1)
+        kin = relative_history(x, obs_mask)[..., :n] / self.graph.scaler.scale[:n] * present
+        recent = torch.cat([kin, present], dim=-1)[:, -k:]
+        if recent.shape[1] < k:
+            recent = torch.cat([recent.new_zeros(recent.shape[0], k - recent.shape[1], n + 1), recent], dim=1)
+        return recent.flatten(1)
 
 
 class SingleMambaEncoder(_GraphSequenceEncoder):
@@ -115,6 +149,12 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
         zero_head: initialise the output head to zero, so ``u_0 = 0`` and the
             untrained model predicts constant velocity (``False``: PyTorch's
             default init, random controls at the start).
+        history_skip: a linear map, zero at init, from the last ``history_skip``
+            observed steps' kinematic features (positions relative to the last
+            one, velocities, accelerations, each scaled, and presence) straight to
+            the output, beside the sequence model (not in the paper; 0: none, the
+            paper). It gives the control a path to the present motion that does not
+            pass the sequence model's LayerNorms (model study s32).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
@@ -144,6 +184,7 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
         dense_attention: bool = True,
         neighbours: bool = True,
         read_heading: bool = True,
+        history_skip: int = 0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
                              d_conv=d_conv, expand=expand)
@@ -161,6 +202,7 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
             dense_attention=dense_attention,
             neighbours=neighbours,
             read_heading=read_heading,
+            history_skip=history_skip,
         )
         self.mamba = MambaStack(
             d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
@@ -188,7 +230,7 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads, d_state,
         d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout, relative,
-        zero_head, dense_attention, neighbours, read_heading: as in
+        zero_head, dense_attention, neighbours, read_heading, history_skip: as in
         :class:`SingleMambaEncoder`.
         n_layers: Mamba blocks in *each* of the three stacks.
 
@@ -217,6 +259,7 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
         dense_attention: bool = True,
         neighbours: bool = True,
         read_heading: bool = True,
+        history_skip: int = 0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
                              d_conv=d_conv, expand=expand)
@@ -234,6 +277,7 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
             dense_attention=dense_attention,
             neighbours=neighbours,
             read_heading=read_heading,
+            history_skip=history_skip,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
         self.forward_branch = MambaStack(**kw)
@@ -268,7 +312,7 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads,
         feature_scale, edge_bandwidth, dropout, relative, zero_head,
-        dense_attention, neighbours, read_heading: as in :class:`SingleMambaEncoder`.
+        dense_attention, neighbours, read_heading, history_skip: as in :class:`SingleMambaEncoder`.
         n_layers: stacked GRU cells (each ``hidden`` wide).
 
     Shapes:
@@ -292,6 +336,7 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
         dense_attention: bool = True,
         neighbours: bool = True,
         read_heading: bool = True,
+        history_skip: int = 0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads)
         super().__init__(
@@ -308,6 +353,7 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
             dense_attention=dense_attention,
             neighbours=neighbours,
             read_heading=read_heading,
+            history_skip=history_skip,
         )
         self.cells = nn.ModuleList(nn.GRUCell(hidden, hidden) for _ in range(n_layers))
 
