@@ -19,6 +19,7 @@ encoder:
   read_heading: true
   relative: false
   zero_head: false
+  history_skip: 0
   expand: 4
 dynamics:
   structure: free

@@ -25,6 +25,7 @@ encoder:
   read_heading: false
   relative: true
   zero_head: false
+  history_skip: 0
   expand: 4
 dynamics:
   structure: kinematic

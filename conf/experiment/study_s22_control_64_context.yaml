@@ -22,6 +22,7 @@ encoder:
   read_heading: true
   relative: true
   zero_head: false
+  history_skip: 0
   expand: 4
 dynamics:
   structure: kinematic

@@ -21,6 +21,7 @@ encoder:
   read_heading: true
   relative: false
   zero_head: true
+  history_skip: 0
   expand: 4
 dynamics:
   structure: free

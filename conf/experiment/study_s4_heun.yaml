@@ -19,6 +19,7 @@ encoder:
   read_heading: true
   relative: true
   zero_head: true
+  history_skip: 0
   expand: 4
 dynamics:
   structure: kinematic
