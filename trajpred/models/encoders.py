@@ -117,9 +117,7 @@ class _GraphSequenceEncoder(nn.Module, ABC):
         present = obs_mask.to(x.dtype).unsqueeze(-1)
         kin = relative_history(x, obs_mask)[..., :n] / self.graph.scaler.scale[:n] * present
         recent = torch.cat([kin, present], dim=-1)[:, -k:]
-        if recent.shape[1] < k:
-            recent = torch.cat([recent.new_zeros(recent.shape[0], k - recent.shape[1], n + 1), recent], dim=1)
-        return recent.flatten(1)
+        return F.pad(recent, (0, 0, k - recent.shape[1], 0)).flatten(1)  # zero steps in front of a short history
 
 
 class SingleMambaEncoder(_GraphSequenceEncoder):
