@@ -23,6 +23,7 @@ encoder:
   relative: true
   zero_head: false
   history_skip: 0
+  feature_dropout: 0.0
 dynamics:
   structure: kinematic
   integrator: euler

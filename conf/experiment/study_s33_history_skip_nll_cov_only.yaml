@@ -23,6 +23,7 @@ encoder:
   zero_head: false
   expand: 4
   history_skip: 8
+  feature_dropout: 0.0
 dynamics:
   structure: kinematic
   integrator: euler

@@ -20,6 +20,7 @@ encoder:
   relative: true
   zero_head: true
   history_skip: 0
+  feature_dropout: 0.0
   expand: 4
 dynamics:
   structure: kinematic

@@ -21,6 +21,7 @@ encoder:
   relative: true
   zero_head: false
   history_skip: 0
+  feature_dropout: 0.0
   expand: 4
 dynamics:
   structure: kinematic

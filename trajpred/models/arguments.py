@@ -50,3 +50,10 @@ def require_non_negative(*, group: str = "model", **values: float) -> None:
     for name, value in values.items():
         if not _number(value) >= 0:
             raise ConfigError(f"{_key(group, name)}={value}: expected a number >= 0")
+
+
+def require_dropout(*, group: str = "model", **values: float) -> None:
+    """Raise :class:`ConfigError` naming the first argument that is not a number in ``[0, 1)`` (a drop probability)."""
+    for name, value in values.items():
+        if not 0 <= _number(value) < 1:
+            raise ConfigError(f"{_key(group, name)}={value}: expected a number in [0, 1)")

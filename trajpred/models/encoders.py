@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from trajpred.models.arguments import require_int_in, require_positive_int
+from trajpred.models.arguments import require_dropout, require_int_in, require_positive_int
 from trajpred.models.dense_gat import DenseBlocks
 from trajpred.models.graph_encoder import GraphEncoder, relative_history
 from trajpred.models.mamba import MambaStack
@@ -42,8 +42,10 @@ class _GraphSequenceEncoder(nn.Module, ABC):
         neighbours: bool,
         read_heading: bool,
         history_skip: int,
+        feature_dropout: float,
     ) -> None:
         super().__init__()
+        require_dropout(group="encoder", feature_dropout=feature_dropout)
         # Up to 1000 steps: a window longer than any observed history only adds zero inputs.
         require_int_in(0, 1000, group="encoder", history_skip=history_skip)
         self.graph = GraphEncoder(
@@ -60,6 +62,8 @@ class _GraphSequenceEncoder(nn.Module, ABC):
             read_heading=read_heading,
         )
         self.head = nn.Linear(hidden, out_features)
+        # Identity at 0, not Dropout(0): that would still draw its masks and move the training's random stream.
+        self.feature_dropout = nn.Dropout(feature_dropout) if feature_dropout else nn.Identity()
         self.zero_head = bool(zero_head)
         if zero_head:
             # u_0 = 0 at the start: the rollout begins as constant velocity, the
@@ -98,7 +102,7 @@ class _GraphSequenceEncoder(nn.Module, ABC):
         )
         out = self.sequence(h, obs_mask)
         # The last observed step is present for every agent (sample contract).
-        head = self.head(out[:, -1])
+        head = self.head(self.feature_dropout(out[:, -1]))
         if self.skip_weight is None:
             return head
         return head + F.linear(self.recent_motion(x, obs_mask), self.skip_weight)
@@ -153,6 +157,11 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
             the output, beside the sequence model (not in the paper; 0: none, the
             paper). It gives the control a path to the present motion that does not
             pass the sequence model's LayerNorms (model study s32).
+        feature_dropout: dropout on the sequence model's last-step features before
+            the output head, in training only (not in the paper; 0: none, the
+            paper). The skip is not dropped, so the control leans on the linear
+            path where the sequence model's features do not carry (model study s34;
+            Trajectron++ drops its LSTM encodings at 0.25).
 
     Shapes:
         x: [A, T, in_features]; obs_mask: [A, T]; static: [A, static_features];
@@ -183,6 +192,7 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
         neighbours: bool = True,
         read_heading: bool = True,
         history_skip: int = 0,
+        feature_dropout: float = 0.0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
                              d_conv=d_conv, expand=expand)
@@ -201,6 +211,7 @@ class SingleMambaEncoder(_GraphSequenceEncoder):
             neighbours=neighbours,
             read_heading=read_heading,
             history_skip=history_skip,
+            feature_dropout=feature_dropout,
         )
         self.mamba = MambaStack(
             d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank
@@ -228,8 +239,8 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads, d_state,
         d_conv, expand, dt_rank, feature_scale, edge_bandwidth, dropout, relative,
-        zero_head, dense_attention, neighbours, read_heading, history_skip: as in
-        :class:`SingleMambaEncoder`.
+        zero_head, dense_attention, neighbours, read_heading, history_skip,
+        feature_dropout: as in :class:`SingleMambaEncoder`.
         n_layers: Mamba blocks in *each* of the three stacks.
 
     Shapes:
@@ -258,6 +269,7 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
         neighbours: bool = True,
         read_heading: bool = True,
         history_skip: int = 0,
+        feature_dropout: float = 0.0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads, d_state=d_state,
                              d_conv=d_conv, expand=expand)
@@ -276,6 +288,7 @@ class MixedMambaEncoder(_GraphSequenceEncoder):
             neighbours=neighbours,
             read_heading=read_heading,
             history_skip=history_skip,
+            feature_dropout=feature_dropout,
         )
         kw = dict(d_model=hidden, n_layers=n_layers, d_state=d_state, d_conv=d_conv, expand=expand, dt_rank=dt_rank)
         self.forward_branch = MambaStack(**kw)
@@ -310,7 +323,8 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
     Args:
         in_features, out_features, hidden, static_features, heads,
         feature_scale, edge_bandwidth, dropout, relative, zero_head,
-        dense_attention, neighbours, read_heading, history_skip: as in :class:`SingleMambaEncoder`.
+        dense_attention, neighbours, read_heading, history_skip, feature_dropout: as in
+        :class:`SingleMambaEncoder`.
         n_layers: stacked GRU cells (each ``hidden`` wide).
 
     Shapes:
@@ -335,6 +349,7 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
         neighbours: bool = True,
         read_heading: bool = True,
         history_skip: int = 0,
+        feature_dropout: float = 0.0,
     ) -> None:
         require_positive_int(group="encoder", hidden=hidden, n_layers=n_layers, heads=heads)
         super().__init__(
@@ -352,6 +367,7 @@ class GraphGRUEncoder(_GraphSequenceEncoder):
             neighbours=neighbours,
             read_heading=read_heading,
             history_skip=history_skip,
+            feature_dropout=feature_dropout,
         )
         self.cells = nn.ModuleList(nn.GRUCell(hidden, hidden) for _ in range(n_layers))
 
