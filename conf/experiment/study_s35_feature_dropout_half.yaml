@@ -1,6 +1,6 @@
 # @package _global_
 # Model study, step 35 (regularisation, beyond the paper): s34 with twice the drop rate (encoder.feature_dropout=0.5)
-# on the Mamba model's last-step features before the head: the second point of a two-point grid on the rate.
+# on the Mamba model's last-step features before the head: the second point of the grid on the rate.
 defaults:
   - override /model: proposed
   - override /encoder: mixed
