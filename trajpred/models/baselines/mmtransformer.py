@@ -14,7 +14,7 @@ from torch_geometric.utils import to_dense_batch
 
 from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
-from trajpred.models.arguments import require_positive_int, require_positive
+from trajpred.models.arguments import require_dropout, require_positive_int, require_positive
 from trajpred.models.graph_encoder import NodeFeatureScaler
 from trajpred.contract import Prediction
 
@@ -156,8 +156,7 @@ class MMTransformer(TrajectoryModel):
         require_positive(dt=dt)
         if d_model % heads or d_model % 2:
             raise ConfigError(f"model.d_model={d_model}: must be even and divisible by model.heads={heads}")
-        if not 0.0 <= dropout < 1.0:
-            raise ConfigError(f"model.dropout={dropout}: expected a value in [0, 1)")
+        require_dropout(dropout=dropout)
         self.pred_len, self.dt, self.num_proposals, self.d_model = int(pred_len), float(dt), int(num_proposals), int(d_model)
 
         self.scaler = NodeFeatureScaler(in_features=node_features, static_features=static_features)

@@ -9,8 +9,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from trajpred.contract import TrajectoryModel, check_current_state
-from trajpred.errors import ConfigError
-from trajpred.models.arguments import require_positive_int, require_positive
+from trajpred.models.arguments import require_dropout, require_positive_int, require_positive
 from trajpred.models.baselines.mtpgo_cells import GRUGNNCell, SecondOrderNeuralODE
 from trajpred.models.ekf import covariance_rollout, position_covariance
 from trajpred.models.graph_encoder import NodeFeatureScaler
@@ -140,8 +139,7 @@ class MTPGO(TrajectoryModel):
         require_positive_int(pred_len=pred_len, hidden=hidden, n_modes=n_modes, n_gnn_layers=n_gnn_layers, heads=heads)
         require_positive(dt=dt, edge_bandwidth=edge_bandwidth, p0=p0, pos_scale=pos_scale, vel_scale=vel_scale,
                          ode_init_gain=ode_init_gain)
-        if not 0 <= dropout < 1:
-            raise ConfigError(f"mtpgo: dropout={dropout}: expected in [0, 1)")
+        require_dropout(dropout=dropout)
         self.pred_len, self.dt, self.n_modes, self.hidden = int(pred_len), float(dt), int(n_modes), int(hidden)
         self.p0, self.pos_scale, self.vel_scale = float(p0), float(pos_scale), float(vel_scale)
 

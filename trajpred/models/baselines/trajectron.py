@@ -10,7 +10,7 @@ from trajpred.data.recording import AGENT_CLASSES
 from trajpred.contract import TrajectoryModel, check_current_state
 from trajpred.errors import ConfigError
 from trajpred.distributions import gaussian_nll_2d
-from trajpred.models.arguments import require_positive_int, require_positive, require_non_negative
+from trajpred.models.arguments import require_dropout, require_positive_int, require_positive, require_non_negative
 from trajpred.models.baselines.trajectron_parts import (
     STATE_DIM,
     AdditiveAttention,
@@ -224,9 +224,7 @@ class Trajectron(TrajectoryModel):
             )
         if num_samples < 0:
             raise ConfigError(f"model.num_samples={num_samples}: expected >= 0")
-        for name, value in (("rnn_dropout", rnn_dropout), ("mlp_dropout", mlp_dropout)):
-            if not 0 <= value < 1:
-                raise ConfigError(f"model.{name}={value}: expected a probability in [0, 1)")
+        require_dropout(rnn_dropout=rnn_dropout, mlp_dropout=mlp_dropout)
         if not log_sigma_min < log_sigma_max:
             raise ConfigError(f"model.log_sigma_min={log_sigma_min} must be < log_sigma_max={log_sigma_max}")
         if not 0 <= max_corr < 1:
