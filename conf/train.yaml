@@ -10,6 +10,8 @@ defaults:
   - logger: csv
   - optimizer: adam
   - scheduler: constant
+  # null: train and score the raw weights; averaging=ema: an EMA of them (conf/averaging/)
+  - averaging: null
   - preset: quick
   # after the preset, so a row can keep its own schedule (e.g. mmTransformer's learning rate)
   - experiment: null

@@ -30,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from trajpred import REPO_ROOT
 from trajpred.atomic import write_text_atomic
 from trajpred.errors import ConfigError, TrajpredError, user_error
+from trajpred.lit.averaging import check_averaging, weight_averaging
 from trajpred.lit.fit_offline import FitOffline
 from trajpred.metric_names import METRICS
 from trajpred.models.arguments import require_int_in, require_positive_int
@@ -64,6 +65,7 @@ def check_run_settings(cfg: DictConfig) -> None:
     require_int_in(0, MAX_SEED, group="", seed=cfg.seed)
     if cfg.get("threads") is not None:
         require_positive_int(group="", threads=cfg.threads)
+    check_averaging(cfg)
 
 
 def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None], float | None]:
@@ -84,8 +86,8 @@ def fit_and_test(cfg: DictConfig, run_dir: Path) -> tuple[dict[str, float | None
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", monitor="val/ADE", mode="min", save_last=True,
                                  filename="best-epoch{epoch:03d}", auto_insert_metric_name=False)
-    trainer = instantiate(cfg.trainer, logger=logger, callbacks=[checkpoint, FitOffline()],
-                          default_root_dir=str(run_dir))
+    callbacks = [checkpoint, FitOffline(), *weight_averaging(cfg, trainable=system.trainable)]
+    trainer = instantiate(cfg.trainer, logger=logger, callbacks=callbacks, default_root_dir=str(run_dir))
     if system.trainable:
         resume = resume_checkpoint(cfg.ckpt_path, system)
         trainer.fit(system, datamodule=datamodule, ckpt_path=resume, weights_only=True)

@@ -15,7 +15,7 @@ from trajpred.contract import Prediction, TrajectoryModel
 from trajpred.data.synthetic import synthetic_scene
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
-GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "optimizer", "scheduler",
+GROUPS = ("data", "model", "encoder", "decoder", "dynamics", "trainer", "logger", "optimizer", "scheduler", "averaging",
           "experiment", "preset",
           "hparams_search", "hydra/launcher", "hydra/sweeper")
 
@@ -77,7 +77,7 @@ def test_proposed_parts_instantiate(group, tmp_path):
         assert pred.mean.shape == (5, 25, 2) and pred.cov.shape == (5, 25, 2, 2)
 
 
-@pytest.mark.parametrize("group", ("trainer", "logger", "preset"))
+@pytest.mark.parametrize("group", ("trainer", "logger", "preset", "averaging"))
 def test_runtime_options_instantiate(group, tmp_path):
     for option in options(group):
         cfg = compose_with(tmp_path, f"{group}={option}", "model=cv")

@@ -57,3 +57,10 @@ def require_dropout(*, group: str = "model", **values: float) -> None:
     for name, value in values.items():
         if not 0 <= _number(value) < 1:
             raise ConfigError(f"{_key(group, name)}={value}: expected a number in [0, 1)")
+
+
+def require_open_fraction(*, group: str = "model", **values: float) -> None:
+    """Raise :class:`ConfigError` naming the first argument that is not a number in ``(0, 1)`` (e.g. a decay)."""
+    for name, value in values.items():
+        if not 0 < _number(value) < 1:
+            raise ConfigError(f"{_key(group, name)}={value}: expected a number in (0, 1)")
