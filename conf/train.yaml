@@ -10,8 +10,9 @@ defaults:
   - logger: csv
   - optimizer: adam
   - scheduler: constant
-  # null: train and score the raw weights; averaging=ema: an EMA of them (conf/averaging/)
-  - averaging: null
+  # ema: validate, keep and test an EMA of the weights (every trainable row; model study, 22 Dec 2026);
+  # averaging=none: the raw weights, as every run before that
+  - averaging: ema
   - preset: quick
   # after the preset, so a row can keep its own schedule (e.g. mmTransformer's learning rate)
   - experiment: null

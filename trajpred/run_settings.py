@@ -32,6 +32,8 @@ ABSENT = "<absent>"
 #: run without the key is the same run as a request with this value (and only with it), so adding an option
 #: does not retrain every finished run. A setting missing here counts as changed whenever it is absent.
 BEFORE_IT_EXISTED: dict[str, object] = {
+    # the raw weights (averaging=none); the default since 22 Dec 2026 is an EMA, a different run
+    "averaging": None,
     "data.augment_rotation": False,
     # the rotation turned ETH/UCY's zero ctx1 as a polar angle, so it carried the angle (fixed 20 Dec 2026)
     "data.rotation_angle_input": True,

@@ -1,6 +1,6 @@
 # An exponential moving average of the weights (Polyak averaging), updated after every optimiser step:
 # validation, the kept checkpoint and the test use the average, training steps the raw weights.
-# `python run.py averaging=ema`; applies to every trainable row alike (CV/CA fit nothing to average).
+# The default for every trainable row alike (CV/CA fit nothing to average); averaging=none turns it off.
 _target_: trajpred.lit.averaging.EMAWeights
 # Per optimiser step: 0.95 averages over about the last 20 steps (quick's ETH/UCY epoch is ~40 steps,
 # the highway's 85, the roundabout's 187), short enough for an early epoch's checkpoint to be an average.

@@ -84,6 +84,9 @@ def test_runtime_options_instantiate(group, tmp_path):
         if group == "trainer" and option == "gpu" and not torch.cuda.is_available():
             assert cfg.trainer.accelerator == "gpu"
             continue
+        if group == "averaging" and option == "none":
+            assert cfg.averaging is None  # the option that builds nothing
+            continue
         obj = instantiate(cfg[group] if group != "preset" else cfg.trainer, **({"accelerator": "cpu"} if group == "preset" else {}))
         assert obj is not None
 

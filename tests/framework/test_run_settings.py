@@ -48,6 +48,15 @@ def test_eth_ucy_runs_from_before_the_rotation_fix_are_not_reused_as_runs_after_
     assert changed_settings(leaky, run) == []
 
 
+def test_runs_from_before_weight_averaging_are_raw_weight_runs(tmp_path):
+    run = _finished(tmp_path, model={"hidden": 16})
+    assert changed_settings(OmegaConf.create({"model": {"hidden": 16}, "averaging": None}), run) == []
+    ema = OmegaConf.create({"model": {"hidden": 16}, "averaging": {"_target_": "trajpred.lit.averaging.EMAWeights",
+                                                                    "decay": 0.95}})
+    assert changed_settings(ema, run) == ["averaging._target_: <absent> -> trajpred.lit.averaging.EMAWeights",
+                                          "averaging.decay: <absent> -> 0.95"]
+
+
 def test_a_removed_setting_matches_old_runs_only_at_what_the_code_does_now(tmp_path):
     assert AFTER_IT_WAS_REMOVED["compile"] is False
     (tmp_path / "eager").mkdir()
