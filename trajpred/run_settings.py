@@ -53,7 +53,7 @@ BEFORE_IT_EXISTED: dict[str, object] = {
 }
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: Settings that change how a run's checkpoint was chosen, not the model, with their defaults: reports
-#: name the ones a run set, and say when one table mixes them.
+#: name the ones a run set, and say when one table mixes them (so does the weight averaging, averaging_of).
 PROTOCOL_SETTINGS: dict[str, object] = {
     "data.val_location": None,
 }
@@ -157,8 +157,28 @@ def protocol_of(config_file: Path) -> str:
         flat = _flat(yaml.load(Path(config_file).read_text(encoding="utf-8"), Loader=_YAML_LOADER))
     except Exception:  # missing or unreadable: no evidence of a protocol other than the default
         return ""
-    return "; ".join(f"{key}={flat[key]}" for key, default in PROTOCOL_SETTINGS.items()
-                     if key in flat and flat[key] != default)
+    if not isinstance(flat, dict) or not flat or "" in flat:  # not a mapping: nothing it says is known
+        return ""
+    parts = [f"{key}={flat[key]}" for key, default in PROTOCOL_SETTINGS.items() if key in flat and flat[key] != default]
+    averaging = averaging_of(flat)
+    if averaging != DEFAULT_AVERAGING:
+        parts.append(averaging)
+    return "; ".join(parts)
+
+
+#: What :func:`averaging_of` says of the default weight averaging (``conf/averaging/ema.yaml``).
+DEFAULT_AVERAGING = "averaging=ema"
+_DEFAULT_DECAY = 0.95
+
+
+def averaging_of(flat: dict[str, object]) -> str:
+    """Which weights a run validated, kept and tested, from its flattened config: ``averaging=none`` for the
+    raw weights (a config without the group: ``averaging=none``, and every run before 22 Dec 2026), else
+    ``averaging=ema`` with its decay where that is not the default's."""
+    if flat.get("averaging._target_") is None:
+        return "averaging=none"
+    decay = flat.get("averaging.decay", _DEFAULT_DECAY)
+    return DEFAULT_AVERAGING if decay == _DEFAULT_DECAY else f"{DEFAULT_AVERAGING}, decay {decay}"
 
 
 def describe_protocols(protocols) -> str | None:

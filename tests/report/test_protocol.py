@@ -15,13 +15,27 @@ def with_config(run_dir, text: str):
     return run_dir
 
 
+EMA = "averaging:\n  _target_: trajpred.lit.averaging.EMAWeights\n  decay: 0.95\n"
+
+
 def test_protocol_of_names_only_settings_away_from_their_defaults(tmp_path):
-    assert protocol_of(with_config(tmp_path, "data:\n  val_location: hotel\n  batch_size: 64\n") / "config.yaml") \
-        == "data.val_location=hotel"
-    assert protocol_of(with_config(tmp_path, "data:\n  val_location: null\n") / "config.yaml") == ""
-    assert protocol_of(with_config(tmp_path, "seed: 0\n") / "config.yaml") == ""  # a run before the setting
+    assert protocol_of(with_config(tmp_path, EMA + "data:\n  val_location: hotel\n  batch_size: 64\n")
+                       / "config.yaml") == "data.val_location=hotel"
+    assert protocol_of(with_config(tmp_path, EMA + "data:\n  val_location: null\n") / "config.yaml") == ""
+    assert protocol_of(with_config(tmp_path, EMA + "seed: 0\n") / "config.yaml") == ""  # a run before val_location
     assert protocol_of(tmp_path / "missing.yaml") == ""
     assert protocol_of(with_config(tmp_path, "data: [unclosed\n") / "config.yaml") == ""
+    assert protocol_of(with_config(tmp_path, "- a list\n") / "config.yaml") == ""
+
+
+def test_protocol_of_names_raw_weight_runs_and_another_decay(tmp_path):
+    # a config without the averaging group trained and tested the raw weights: every run before 22 Dec 2026
+    assert protocol_of(with_config(tmp_path, "seed: 0\n") / "config.yaml") == "averaging=none"
+    assert protocol_of(with_config(tmp_path, "averaging: null\n") / "config.yaml") == "averaging=none"
+    assert protocol_of(with_config(tmp_path, "data:\n  val_location: auto\n") / "config.yaml") \
+        == "data.val_location=auto; averaging=none"
+    assert protocol_of(with_config(tmp_path, EMA.replace("0.95", "0.99")) / "config.yaml") \
+        == "averaging=ema, decay 0.99"
 
 
 def test_describe_protocols_of_a_group():
@@ -33,10 +47,10 @@ def test_describe_protocols_of_a_group():
 def test_a_table_from_one_folder_says_its_protocol_and_warns_when_runs_mix_them(make_run, metrics, tmp_path):
     for seed in (0, 1):
         with_config(make_run(f"new/{seed}", table="table1", row="seq2seq", seed=seed, data="sim_round",
-                             values=metrics(1.0)), "data:\n  val_location: auto\n")
+                             values=metrics(1.0)), EMA + "data:\n  val_location: auto\n")
     only_new = build_table(collect_runs([tmp_path / "outputs" / "new"]), "table1")
     assert only_new.warnings == ["table1: checkpoints chosen under data.val_location=auto"]
-    with_config(make_run("old/0", table="table1", row="cv", data="sim_round", values=metrics(2.0)), "seed: 0\n")
+    with_config(make_run("old/0", table="table1", row="cv", data="sim_round", values=metrics(2.0)), EMA + "seed: 0\n")
     both = build_table(collect_runs([tmp_path / "outputs"]), "table1")
     assert [w for w in both.warnings if "protocol" in w] == [f"table1: {MIXED}: keep each protocol's runs in their "
                                                              "own --out"]
@@ -48,10 +62,10 @@ def test_ethucy_and_study_tables_note_each_row_chosen_under_another_protocol(mak
     for scene in SCENES:
         key = ethucy.dataset_key(scene)
         with_config(make_run(f"t1/{scene}", table="table1", row="seq2seq", data=key, values=metrics(0.5)),
-                    "data:\n  val_location: auto\n")
+                    EMA + "data:\n  val_location: auto\n")
         make_run(f"t1cv/{scene}", table="table1", row="cv", data=key, values=metrics(0.6))
         with_config(make_run(f"st/{scene}", table="study", row="s27_gru_encoder", data=key, values=metrics(0.5)),
-                    "data:\n  val_location: auto\n")
+                    EMA + "data:\n  val_location: auto\n")
     runs = collect_runs([tmp_path / "outputs"])
     md = ethucy.render_markdown(ethucy.build_rows(runs))
     assert "- Seq2Seq: checkpoints chosen under data.val_location=auto" in md and "- CV:" not in md
