@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
+from trajpred import REPO_ROOT
 from trajpred.registry import PART_GROUPS
 from trajpred.runs.record import CONFIG_FILE
 
@@ -166,9 +167,9 @@ def protocol_of(config_file: Path) -> str:
     return "; ".join(parts)
 
 
-#: What :func:`averaging_of` says of the default weight averaging (``conf/averaging/ema.yaml``).
+#: What :func:`averaging_of` says of the default weight averaging, and that option's decay (read from its file).
 DEFAULT_AVERAGING = "averaging=ema"
-_DEFAULT_DECAY = 0.95
+_DEFAULT_DECAY = yaml.safe_load((REPO_ROOT / "conf" / "averaging" / "ema.yaml").read_text(encoding="utf-8"))["decay"]
 
 
 def averaging_of(flat: dict[str, object]) -> str:

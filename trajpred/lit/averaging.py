@@ -1,4 +1,4 @@
-"""The optional weight-averaging callback (``averaging=`` config group), checked before it is built."""
+"""The weight-averaging callback of the ``averaging`` config group (``ema``, the default, or ``none``), checked before it is built."""
 from __future__ import annotations
 
 from typing import Any
