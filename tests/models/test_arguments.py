@@ -3,7 +3,8 @@ import pytest
 from trajpred.errors import ConfigError
 import numpy as np
 
-from trajpred.models.arguments import require_int_in, require_non_negative, require_positive, require_positive_int
+from trajpred.models.arguments import (require_int_in, require_non_negative, require_optional_non_negative_int, require_positive,
+                                       require_positive_int)
 
 
 @pytest.mark.parametrize("bad", [0, -3, 1.5, True, "abc", "3", None])
@@ -58,3 +59,10 @@ def test_int_in_a_range_and_top_level_keys():
             require_int_in(0, 10, group="data", n=bad)
     with pytest.raises(ConfigError, match=r"^seed=-3: expected an integer from 0 to 4294967295$"):
         require_int_in(0, 2**32 - 1, group="", seed=-3)
+
+
+def test_optional_non_negative_int():
+    require_optional_non_negative_int(group="averaging", a=None, b=0, c=np.int64(7))
+    for bad in (-1, 2.0, "1", True):
+        with pytest.raises(ConfigError, match=rf"^averaging.n={bad}: expected null or an integer >= 0$"):
+            require_optional_non_negative_int(group="averaging", n=bad)

@@ -9,8 +9,7 @@ from lightning.pytorch.callbacks import EMAWeightAveraging
 from lightning.pytorch.trainer.states import TrainerFn
 from omegaconf import DictConfig
 
-from trajpred.errors import ConfigError
-from trajpred.models.arguments import require_open_fraction, require_positive_int
+from trajpred.models.arguments import require_open_fraction, require_optional_non_negative_int, require_positive_int
 
 
 class EMAWeights(EMAWeightAveraging):
@@ -40,19 +39,18 @@ def check_averaging(cfg: DictConfig) -> None:
         require_open_fraction(group="averaging", decay=node.decay)
     if "update_every_n_steps" in node:
         require_positive_int(group="averaging", update_every_n_steps=node.update_every_n_steps)
-    for key in ("update_starting_at_step", "update_starting_at_epoch"):
-        value = node.get(key)
-        if value is not None and not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
-            raise ConfigError(f"averaging.{key}={value}: expected null or an integer >= 0")
+    require_optional_non_negative_int(group="averaging", update_starting_at_step=node.get("update_starting_at_step"),
+                                      update_starting_at_epoch=node.get("update_starting_at_epoch"))
 
 
 def weight_averaging(cfg: DictConfig, *, trainable: bool) -> list[L.Callback]:
     """The averaging callback the config selects, as a list for the trainer's callbacks (``[]``: none).
 
-    A model with nothing to train (CV, CA) gets none: its fitted buffers are
-    the result, and an average taken before the fit would overwrite them.
+    Its settings were checked with the run's (:func:`check_averaging`, from
+    ``train.check_run_settings``). A model with nothing to train (CV, CA) gets
+    none: its fitted buffers are the result, and an average taken before the
+    fit would overwrite them.
     """
-    check_averaging(cfg)
     if not cfg.get("averaging") or not trainable:
         return []
     return [instantiate(cfg.averaging)]

@@ -31,6 +31,13 @@ def require_int_in(low: int, high: int, *, group: str = "model", **values: int) 
             raise ConfigError(f"{_key(group, name)}={value}: expected an integer from {low} to {high}")
 
 
+def require_optional_non_negative_int(*, group: str = "model", **values: int | None) -> None:
+    """Raise :class:`ConfigError` naming the first argument that is neither None (unset) nor an integer >= 0."""
+    for name, value in values.items():
+        if value is not None and not (_is_int(value) and value >= 0):
+            raise ConfigError(f"{_key(group, name)}={value}: expected null or an integer >= 0")
+
+
 def _number(value) -> float:
     # The comparisons below then fail for anything that is not a number (nan included).
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
