@@ -194,4 +194,5 @@ def describe_protocols(protocols) -> str | None:
     named = [p or "the default validation" for p in found]
     if len(found) == 1:
         return f"checkpoints chosen under {named[0]}"
-    return f"mixes validation protocols ({'; '.join(named)}): keep each protocol's runs in their own --out"
+    return (f"mixes validation protocols ({'; '.join(named)}): a row with runs under more than one "
+            "is shown once for each, its label naming the protocol")

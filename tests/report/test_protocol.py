@@ -1,6 +1,8 @@
 """How checkpoints were chosen (``data.val_location``) travels from each run's config.yaml into the reports."""
 from __future__ import annotations
 
+import pytest
+
 from trajpred.data.readers.eth_ucy import SCENES
 from trajpred.report import ethucy, study
 from trajpred.report.collect import collect_runs
@@ -52,8 +54,8 @@ def test_a_table_from_one_folder_says_its_protocol_and_warns_when_runs_mix_them(
     assert only_new.warnings == ["table1: checkpoints chosen under data.val_location=auto"]
     with_config(make_run("old/0", table="table1", row="cv", data="sim_round", values=metrics(2.0)), EMA + "seed: 0\n")
     both = build_table(collect_runs([tmp_path / "outputs"]), "table1")
-    assert [w for w in both.warnings if "protocol" in w] == [f"table1: {MIXED}: keep each protocol's runs in their "
-                                                             "own --out"]
+    assert [w for w in both.warnings if "protocol" in w] == [f"table1: {MIXED}: a row with runs under more than one "
+                                                             "is shown once for each, its label naming the protocol"]
     plain = build_table(collect_runs([tmp_path / "outputs" / "old"]), "table1")
     assert not [w for w in plain.warnings if "protocol" in w]
 
@@ -82,3 +84,52 @@ def test_ethucy_and_study_tables_note_each_row_chosen_under_another_protocol(mak
     for block in blocks:
         noted = f"- label of s27_gru_encoder: {auto}" in block
         assert noted == (not block.startswith("sim_highway")), block
+
+
+RAW = "seed: 0\n"  # a config without the averaging group: the raw weights
+
+
+def test_a_row_run_under_two_rules_is_one_line_per_rule_each_averaging_its_own_seeds(make_run, metrics, tmp_path):
+    # The same seeds under the EMA default and the raw weights: newest-per-seed would show only one rule's runs.
+    for seed, (ema, raw) in enumerate(((0.30, 0.40), (0.32, 0.44))):
+        with_config(make_run(f"ema/{seed}", table="table1", row="seq2seq", seed=seed, values=metrics(ema)), EMA)
+        with_config(make_run(f"raw/{seed}", table="table1", row="seq2seq", seed=seed, values=metrics(raw)), RAW)
+    with_config(make_run("cv/0", table="table1", row="cv", values=metrics(0.7)), EMA)
+    table = build_table(collect_runs([tmp_path / "outputs"]), "table1", decimals=3)
+    ours = {r.label: r for r in table.blocks[0].rows if r.n_ok}
+    assert set(ours) == {"CV", "Seq2Seq [averaging=none]", "Seq2Seq [the defaults]"}
+    assert ours["Seq2Seq [the defaults]"].cells["ADE"].mean == pytest.approx(0.31)
+    assert ours["Seq2Seq [averaging=none]"].cells["ADE"].mean == pytest.approx(0.42)
+    assert ours["Seq2Seq [averaging=none]"].cells["ADE"].std == pytest.approx(0.04 / 2 ** 0.5)
+    assert all(r.n_ok == 2 for k, r in ours.items() if k != "CV")
+    assert not [w for w in table.warnings if "ok runs" in w]  # no seed is counted twice, none is dropped
+    assert [k for k, r in ours.items() if r.cells["ADE"].best] == ["Seq2Seq [the defaults]"]
+
+
+def test_ethucy_and_study_split_a_row_by_rule_but_not_by_a_dataset_validated_another_way(make_run, metrics, tmp_path):
+    for scene in SCENES:
+        key = ethucy.dataset_key(scene)
+        for seed in (0, 1):
+            with_config(make_run(f"ema/{scene}{seed}", table="table1", row="seq2seq", seed=seed, data=key,
+                                 values=metrics(0.5 + seed / 10)), EMA)
+            with_config(make_run(f"raw/{scene}{seed}", table="table1", row="seq2seq", seed=seed, data=key,
+                                 values=metrics(0.8)), RAW)
+            with_config(make_run(f"st/{scene}{seed}", table="study", row="s32_history_skip", seed=seed, data=key,
+                                 values=metrics(0.5)), EMA + "data:\n  val_location: auto\n")
+            with_config(make_run(f"stn/{scene}{seed}", table="study", row="s32_history_skip", seed=seed, data=key,
+                                 values=metrics(0.9)), RAW + "data:\n  val_location: auto\n")
+    make_run("st/highway", table="study", row="s32_history_skip", data="sim_highway", values=metrics(0.3))
+    runs = collect_runs([tmp_path / "outputs"])
+    rows = {r.label: r for r in ethucy.build_rows(runs)}
+    assert set(rows) == {"Seq2Seq [averaging=none]", "Seq2Seq [the defaults]"}
+    assert rows["Seq2Seq [the defaults]"].average["ADE"] == (pytest.approx(0.55), pytest.approx(0.1 / 2 ** 0.5))
+    assert rows["Seq2Seq [averaging=none]"].average["ADE"][0] == pytest.approx(0.8)
+    assert rows["Seq2Seq [the defaults]"].seeds == rows["Seq2Seq [averaging=none]"].seeds == 2
+    frame = study.summary(runs)
+    average = frame[frame["dataset"] == "eth_ucy (5-scene average)"].set_index("label")
+    auto = "data.val_location=auto"
+    assert dict(average["ADE"]) == {f"label of s32_history_skip [{auto}]": pytest.approx(0.5),
+                                    f"label of s32_history_skip [{auto}; averaging=none]": pytest.approx(0.9)}
+    assert set(average["seeds"]) == {2}
+    # On the highway the row has runs under one rule only: one line, no suffix.
+    assert list(frame.loc[frame["dataset"] == "sim_highway", "label"]) == ["label of s32_history_skip"]

@@ -112,6 +112,26 @@ def collect_runs(roots: Sequence[Path | str], *, protocols: bool = True) -> pd.D
     return frame
 
 
+#: How a row's line names the runs of the default protocol when its runs span several.
+DEFAULT_PROTOCOL = "the defaults"
+
+
+def split_by_protocol(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """One row's runs, one part per protocol (:func:`~trajpred.run_settings.protocol_of`).
+
+    ``[("", runs)]`` when they share one; else ``(name, part)`` per protocol,
+    sorted, the defaults named :data:`DEFAULT_PROTOCOL`. A report shows each
+    part as its own line, since one mean over runs trained or validated under
+    different rules (say, raw weights and their average) is no one's number,
+    and a newest-run-per-seed rule would silently show only one rule's runs.
+    """
+    protocols = runs["protocol"].fillna("")
+    found = sorted(set(protocols))
+    if len(found) <= 1:
+        return [("", runs)]
+    return [(p or DEFAULT_PROTOCOL, runs[protocols == p]) for p in found]
+
+
 RunKey = tuple[str, str, Optional[str], Optional[int]]
 
 

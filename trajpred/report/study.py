@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from trajpred.atomic import write_text_atomic
+from trajpred.report.collect import split_by_protocol
 from trajpred.report.layout import fmt_mean_std, fmt_number
 from trajpred.run_settings import describe_protocols
 
@@ -48,9 +49,22 @@ def _with_eth_ucy_average(ok: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([ok, *parts], ignore_index=True)
 
 
+def _one_protocol_per_row(ok: pd.DataFrame) -> pd.DataFrame:
+    """Give each protocol its own row key and label (``row [protocol]``) where one dataset's runs of a row span
+    several; ETH/UCY's scenes count as one dataset, so an average never mixes protocols across scenes."""
+    ok = ok.copy()
+    eth = ok["dataset"].str.startswith("eth_ucy_")
+    for _, idx in ok.groupby([ok["dataset"].where(~eth, "eth_ucy"), "row"]).groups.items():
+        parts = split_by_protocol(ok.loc[idx])
+        for protocol, part in parts if len(parts) > 1 else ():
+            ok.loc[part.index, "label"] = part["label"].fillna(part["row"]) + f" [{protocol}]"
+            ok.loc[part.index, "row"] = part["row"] + f" [{protocol}]"
+    return ok
+
+
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
-    """One line per (dataset, row): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
-    ok = runs[(runs["table"] == NAME) & (runs["status"] == "ok")]
+    """One line per (dataset, row, protocol): mean/std of :data:`SHOWN`, worst ADE, seeds (latest ok run per seed)."""
+    ok = _one_protocol_per_row(runs[(runs["table"] == NAME) & (runs["status"] == "ok")])
     ok = ok.sort_values("mtime").drop_duplicates(["dataset", "row", "seed"], keep="last")
     # An ETH/UCY average's runs are its row's runs on every scene; any other line's are its own.
     eth = ok[ok["dataset"].str.startswith("eth_ucy_")]
