@@ -72,7 +72,8 @@ def _inference(result: dict) -> tuple[float, str]:
 def _thread_policy(result: dict) -> tuple[float, str]:
     default = [r for r in result["rows"] if r["default"]]
     worst = max(default, key=lambda r: r["vs_best"])
-    return worst["vs_best"], f"worst: {worst['model']} {worst['load']} ({len(default)} cases)"
+    return worst["vs_best"], (f"worst: {worst['model']} {worst['load']} ({len(default)} cases, "
+                              f"median of {result.get('repeats', 1)} process(es) each)")
 
 
 def _preprocessing(result: dict) -> tuple[float, str]:

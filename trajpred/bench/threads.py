@@ -13,12 +13,16 @@ measures the median step time for every (wait policy, thread count) on a quiet
 machine and beside one busy process that the benchmark starts and stops
 itself, and prints each against the best fixed configuration of the same
 load: the policy goal is the default within 1.5x of the best, both ways.
+One fresh process's time swings from run to run (the quiet Seq2Seq case gave
+1.30x, 2.01x and 2.84x on three days), so each configuration runs in
+``--repeats`` fresh processes (default 3), in rounds, and the median counts.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -66,41 +70,55 @@ def _measure(model: str, threads: int, policy: str | None, *, steps: int, quick:
     return json.loads(proc.stdout.strip().splitlines()[-1])["step_s"]
 
 
-def run(*, quick: bool = False, log=print) -> dict:
+def run(*, quick: bool = False, repeats: int = 3, log=print) -> dict:
+    """Every (load, model, policy, thread count) measured ``repeats`` times, each in a fresh process, in rounds
+    (every configuration once per round), so a drift of the machine's load over the run hits them all alike;
+    a configuration's ``step_s`` is the median of its samples, ``samples`` the samples themselves."""
+    if repeats < 1:
+        raise ValueError(f"--repeats {repeats}: expected at least 1 fresh process per configuration")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     counts = sorted({1, cores})
     steps = 1 if quick else 3
     models = ("proposed",) if quick else ("proposed", "seq2seq")
     rows = []
     for load in ("quiet", "loaded"):
+        configs = [(model, label, policy, n) for model in models for label, policy in POLICIES for n in counts]
+        samples: dict[tuple, list[float]] = {config: [] for config in configs}
         busy = _busy() if load == "loaded" else None
         try:
             if busy is not None:
                 time.sleep(0.5)
-            for model in models:
-                for label, policy in POLICIES:
-                    for n in counts:
-                        step_s = _measure(model, n, policy, steps=steps, quick=quick)
-                        rows.append({"load": load, "model": model, "policy": label, "threads": n, "step_s": step_s,
-                                     "default": policy == "PASSIVE" and n == cores})
-                        log(f"  {load:6s} {model:8s} {label:27s} threads={n}: {1e3 * step_s:8.0f} ms/step")
+            for rep in range(repeats):
+                for config in configs:
+                    model, label, policy, n = config
+                    samples[config].append(_measure(model, n, policy, steps=steps, quick=quick))
+                    log(f"  {load:6s} {model:8s} {label:27s} threads={n} (process {rep + 1}/{repeats}): "
+                        f"{1e3 * samples[config][-1]:8.0f} ms/step")
         finally:
             if busy is not None:
                 busy.kill()
                 busy.wait()
+        for (model, label, policy, n), times in samples.items():
+            rows.append({"load": load, "model": model, "policy": label, "threads": n,
+                         "step_s": statistics.median(times), "samples": times,
+                         "default": policy == "PASSIVE" and n == cores})
     for row in rows:
         best = min(r["step_s"] for r in rows if r["load"] == row["load"] and r["model"] == row["model"])
         row["vs_best"] = row["step_s"] / best
-    return {"cores": cores, "rows": rows}
+    return {"cores": cores, "repeats": repeats, "rows": rows}
 
 
 def report(result: dict) -> str:
-    lines = [f"Thread policy ({result['cores']} cores; 'loaded' = beside one busy process started by the benchmark)",
-             "", "| load | model | OMP wait policy | threads | ms/step | vs best of this load |", "|---|---|---|--:|--:|--:|"]
+    repeats = result.get("repeats", 1)
+    lines = [f"Thread policy ({result['cores']} cores; 'loaded' = beside one busy process started by the benchmark; "
+             f"ms/step: the median of {repeats} fresh process(es), range: their fastest and slowest)",
+             "", "| load | model | OMP wait policy | threads | ms/step | range | vs best of this load |",
+             "|---|---|---|--:|--:|--:|--:|"]
     for r in result["rows"]:
         mark = " (default)" if r["default"] else ""
+        times = r.get("samples", [r["step_s"]])
         lines.append(f"| {r['load']} | {r['model']} | {r['policy']}{mark} | {r['threads']} | {1e3 * r['step_s']:.0f} "
-                     f"| {r['vs_best']:.2f}x |")
+                     f"| {1e3 * min(times):.0f}-{1e3 * max(times):.0f} | {r['vs_best']:.2f}x |")
     worst = max(r["vs_best"] for r in result["rows"] if r["default"])
     lines += ["", f"default within {worst:.2f}x of the best fixed configuration on every load (goal: 1.5x)"]
     return "\n".join(lines)
@@ -109,11 +127,16 @@ def report(result: dict) -> str:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(prog="python -m trajpred.bench.threads", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small model, one step (smoke test)")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="fresh processes per configuration, their median reported (default 3; 1 with --quick)")
     parser.add_argument("--out", type=Path, help="also write the results as JSON (atomically)")
     args = parser.parse_args(argv)
+    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
+    if repeats < 1:
+        parser.error(f"--repeats {repeats}: expected at least 1 fresh process per configuration")
     info = machine_info()
     print(machine_line(info))
-    result = {"machine": info, **run(quick=args.quick)}
+    result = {"machine": info, **run(quick=args.quick, repeats=repeats)}
     print()
     print(report(result), flush=True)
     if args.out:
