@@ -357,9 +357,22 @@ def test_horizon_rows_pool_seeds_by_their_registry_label(tmp_path, capsys):
     assert line_h8.get_ydata().tolist() == [1.0, 1.0]  # the first row is the reference
     assert line_s2s.get_ydata().tolist() == [1.0, 0.5]  # Seq2Seq [2, 2] against H8's mean [2, 4]
     assert left.lines[0].get_xdata().tolist() == pytest.approx([0.2, 0.4])
+    assert right.get_title() == "relative to H8"
     curves[str(tmp_path / "a1")] = torch.zeros(3, dtype=torch.float64)
     with pytest.raises(TrajpredError, match="H8 on round: its runs predict different horizons"):
         row_curves(curves)
+
+
+def test_horizon_figure_cuts_a_long_row_label_at_a_word():
+    from trajpred.figures.horizon import LABEL_WIDTH, draw_horizon, short_label
+
+    label = "+ a linear skip from the last 8 steps' kinematics to the control, beside the Mamba model (on s22)"
+    assert short_label(label) == "+ a linear skip from the last 8 steps' …"  # cut at a word, marked
+    assert len(short_label(label)) <= LABEL_WIDTH and short_label("H8") == "H8"
+    fig = draw_horizon({("round", label): torch.ones(1, 3, dtype=torch.float64)})
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == [f"{short_label(label)} (1 seed)"]
+    assert fig.axes[1].get_title() == f"relative to {short_label(label)}"
 
 
 def test_horizon_eth_ucy_average_is_the_scene_mean_per_seed_with_every_scene(tmp_path):

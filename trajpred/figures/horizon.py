@@ -8,12 +8,23 @@ horizon are visible at all.
 """
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 from matplotlib.figure import Figure
 from torch import Tensor
 
 from trajpred.errors import TrajpredError
 from trajpred.figures.output import new_figure
+
+#: Characters a row's label keeps in a legend or panel title: study labels are sentences, and a label wider
+#: than its panel covered the curves and the neighbouring panel.
+LABEL_WIDTH = 48
+
+
+def short_label(label: str) -> str:
+    """``label`` cut at a word to :data:`LABEL_WIDTH` characters, marked with an ellipsis where cut."""
+    return textwrap.shorten(label, LABEL_WIDTH, placeholder=" …")
 
 
 def draw_horizon(curves: dict[tuple[str, str], Tensor], *, dt: float | None = None, title: str = "") -> Figure:
@@ -37,19 +48,20 @@ def draw_horizon(curves: dict[tuple[str, str], Tensor], *, dt: float | None = No
             mean = np.nanmean(seeds, axis=0)
             std = np.nanstd(seeds, axis=0, ddof=1) if seeds.shape[0] > 1 else np.zeros_like(mean)
             colour = f"C{i % 10}"
-            name = f"{label} ({seeds.shape[0]} seed{'s' if seeds.shape[0] != 1 else ''})"
+            name = f"{short_label(label)} ({seeds.shape[0]} seed{'s' if seeds.shape[0] != 1 else ''})"
             left.plot(steps, mean, "-", lw=1.4, color=colour, label=name)
             left.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.2, lw=0)
             n = min(len(mean), len(reference))
             right.plot(steps[:n], mean[:n] / reference[:n], "-", lw=1.4, color=colour)
         left.set_ylabel("mean error (m)")
-        right.set_ylabel(f"relative to {rows[0][0]}", fontsize=8)
+        right.set_ylabel("error / the first row's")
         right.axhline(1.0, color="0.5", lw=0.8)
         left.set_title(dataset, fontsize=9)
+        right.set_title(f"relative to {short_label(rows[0][0])}", fontsize=8)
         for ax in (left, right):
             ax.set_xlabel("prediction time (s)" if dt else "future step")
             ax.grid(True, lw=0.4, alpha=0.5)
-        left.legend(fontsize=7, loc="upper left")
+        left.legend(fontsize=7, loc="upper left", framealpha=0.8)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
