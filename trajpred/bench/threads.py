@@ -70,12 +70,17 @@ def _measure(model: str, threads: int, policy: str | None, *, steps: int, quick:
     return json.loads(proc.stdout.strip().splitlines()[-1])["step_s"]
 
 
+def check_repeats(repeats: int) -> None:
+    """Refuse a repeat count below 1 by name (ValueError)."""
+    if repeats < 1:
+        raise ValueError(f"--repeats {repeats}: expected at least 1 fresh process per configuration")
+
+
 def run(*, quick: bool = False, repeats: int = 3, log=print) -> dict:
     """Every (load, model, policy, thread count) measured ``repeats`` times, each in a fresh process, in rounds
     (every configuration once per round), so a drift of the machine's load over the run hits them all alike;
     a configuration's ``step_s`` is the median of its samples, ``samples`` the samples themselves."""
-    if repeats < 1:
-        raise ValueError(f"--repeats {repeats}: expected at least 1 fresh process per configuration")
+    check_repeats(repeats)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     counts = sorted({1, cores})
     steps = 1 if quick else 3
@@ -132,8 +137,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, help="also write the results as JSON (atomically)")
     args = parser.parse_args(argv)
     repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
-    if repeats < 1:
-        parser.error(f"--repeats {repeats}: expected at least 1 fresh process per configuration")
+    try:
+        check_repeats(repeats)
+    except ValueError as exc:
+        parser.error(str(exc))
     info = machine_info()
     print(machine_line(info))
     result = {"machine": info, **run(quick=args.quick, repeats=repeats)}
