@@ -104,6 +104,10 @@ def test_a_row_run_under_two_rules_is_one_line_per_rule_each_averaging_its_own_s
     assert all(r.n_ok == 2 for k, r in ours.items() if k != "CV")
     assert not [w for w in table.warnings if "ok runs" in w]  # no seed is counted twice, none is dropped
     assert [k for k, r in ours.items() if r.cells["ADE"].best] == ["Seq2Seq [the defaults]"]
+    # The paper's reference row beside a split row keeps the row's own name, not its last protocol's.
+    with_paper = build_table(collect_runs([tmp_path / "outputs"]), "table1", paper=True)
+    paper_labels = [r.label for r in with_paper.blocks[0].rows if r.source != "ours"]
+    assert "Seq2Seq (paper, real highD)" in paper_labels and not [lbl for lbl in paper_labels if "[" in lbl]
 
 
 def test_ethucy_and_study_split_a_row_by_rule_but_not_by_a_dataset_validated_another_way(make_run, metrics, tmp_path):

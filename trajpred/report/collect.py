@@ -132,6 +132,11 @@ def split_by_protocol(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     return [(p or DEFAULT_PROTOCOL, runs[protocols == p]) for p in found]
 
 
+def protocol_label(label: str, protocol: str) -> str:
+    """A report line's label for one part of :func:`split_by_protocol`: ``label [protocol]``, or ``label`` unsplit."""
+    return f"{label} [{protocol}]" if protocol else label
+
+
 RunKey = tuple[str, str, Optional[str], Optional[int]]
 
 

@@ -21,7 +21,7 @@ import pandas as pd
 from trajpred.atomic import write_text_atomic
 from trajpred.data.readers.eth_ucy import SCENES
 from trajpred.metric_names import METRICS
-from trajpred.report.collect import split_by_protocol
+from trajpred.report.collect import protocol_label, split_by_protocol
 from trajpred.report.paper import TABLE1_ROWS
 from trajpred.report.layout import DASH, fmt_mean_std
 from trajpred.report.render import latex_escape
@@ -108,8 +108,9 @@ def build_rows(runs: pd.DataFrame, *, paper: bool = False) -> list[EthRow]:
     for key in TABLE1_ROWS:
         for protocol, runs_of_key in split_by_protocol(mine[mine["row"] == key]):
             if not runs_of_key.empty:
-                rows.append(_our_row(key, runs_of_key))
-                rows[-1].label += f" [{protocol}]" if protocol else ""
+                row = _our_row(key, runs_of_key)
+                row.label = protocol_label(row.label, protocol)
+                rows.append(row)
     if paper:
         rows += [_published_row(label) for label in PUBLISHED]
     return rows

@@ -26,7 +26,7 @@ from typing import Any, Optional, Sequence
 import pandas as pd
 
 from trajpred.metric_names import METRICS
-from trajpred.report.collect import split_by_protocol
+from trajpred.report.collect import protocol_label, split_by_protocol
 from trajpred.run_settings import describe_protocols
 from trajpred.report.paper import (
     TABLE2_ROWS,
@@ -350,11 +350,11 @@ def build_table(runs: pd.DataFrame, table: str, *, datasets: Optional[Sequence[s
         # The paper's rows always show (a gap is news); extra rows only where run.
         present = [k for k in extra_keys if (block_runs["row"] == k).any()]
         for key in [*registry, *present]:
+            label = registry.get(key) or extra_labels[key]
             for protocol, row_runs in split_by_protocol(block_runs[block_runs["row"] == key]):
-                label = registry.get(key) or extra_labels[key]
-                label = f"{label} [{protocol}]" if protocol else label
-                where = f"{label} / {DATASET_NAMES.get(dataset, dataset)}"
-                rows.append(_our_row(key, label, row_runs, table, where, notes))
+                ours = protocol_label(label, protocol)
+                where = f"{ours} / {DATASET_NAMES.get(dataset, dataset)}"
+                rows.append(_our_row(key, ours, row_runs, table, where, notes))
             if key in ref_values:
                 rows.append(_paper_row(key, label, ref_values[key], ref[0], ref[1]))
         _mark_best(rows, decimals)

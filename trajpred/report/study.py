@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from trajpred.atomic import write_text_atomic
-from trajpred.report.collect import split_by_protocol
+from trajpred.report.collect import protocol_label, split_by_protocol
 from trajpred.report.layout import fmt_mean_std, fmt_number
 from trajpred.run_settings import describe_protocols
 
@@ -55,10 +55,10 @@ def _one_protocol_per_row(ok: pd.DataFrame) -> pd.DataFrame:
     ok = ok.copy()
     eth = ok["dataset"].str.startswith("eth_ucy_")
     for _, idx in ok.groupby([ok["dataset"].where(~eth, "eth_ucy"), "row"]).groups.items():
-        parts = split_by_protocol(ok.loc[idx])
-        for protocol, part in parts if len(parts) > 1 else ():
-            ok.loc[part.index, "label"] = part["label"].fillna(part["row"]) + f" [{protocol}]"
-            ok.loc[part.index, "row"] = part["row"] + f" [{protocol}]"
+        for protocol, part in split_by_protocol(ok.loc[idx]):
+            if protocol:  # "": the row's runs share one protocol, and its line keeps its name
+                ok.loc[part.index, "label"] = [protocol_label(lbl, protocol) for lbl in part["label"].fillna(part["row"])]
+                ok.loc[part.index, "row"] = [protocol_label(row, protocol) for row in part["row"]]
     return ok
 
 
